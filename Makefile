@@ -1,0 +1,25 @@
+# geoloc: the two commands of the README (`make demo`, `make test`) and `make lint`.
+# The environment lives in .venv and is (re)built when it is missing or when pyproject.toml
+# (the dependency list) changed: the stamp file is named after a hash of pyproject.toml.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+DEPS_HASH := $(shell $(PYTHON) -c "import hashlib,sys; print(hashlib.sha256(open('pyproject.toml','rb').read()).hexdigest()[:16])")
+STAMP := $(VENV)/.geoloc-deps-$(DEPS_HASH)
+
+.PHONY: venv test lint
+
+venv: $(STAMP)
+
+$(STAMP):
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip setuptools wheel
+	$(PY) -m pip install -e '.[dev]'
+	@rm -f $(VENV)/.geoloc-deps-*
+	@touch $@
+
+test: $(STAMP)
+	$(PY) -m pytest
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .

@@ -1,0 +1,87 @@
+"""What every geoloc Hydra app shares: config location, output-folder naming, the task wrapper.
+
+Importing this module registers the OmegaConf resolvers that ``conf/hydra/default.yaml`` uses to
+name output folders from the experiment and the overrides.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import logging
+import re
+import sys
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+# conf/ sits beside the package in the repository (geoloc is installed editable).
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+MAX_NAME = 120
+
+log = logging.getLogger("geoloc")
+
+
+def path_safe(text: str | None) -> str:
+    """A folder name from an override string: '/' becomes '.', odd characters '_', long names hashed."""
+    if not text:
+        return "base"
+    name = re.sub(r"[^A-Za-z0-9=,._+-]", "_", str(text).replace("/", "."))
+    if len(name) > MAX_NAME:
+        digest = hashlib.sha1(name.encode()).hexdigest()[:10]
+        name = f"{name[: MAX_NAME - 11]}-{digest}"
+    return name
+
+
+def run_name(experiment: str | None, override_dirname: str | None) -> str:
+    """``<experiment>/<overrides>``: 'default' without an experiment, 'base' without overrides."""
+    return f"{path_safe(experiment) if experiment else 'default'}/{path_safe(override_dirname)}"
+
+
+def sweep_name(sweep: str | None, experiment: str | None) -> str:
+    """A multirun folder is named after its sweep, else its experiment, else 'adhoc'."""
+    if sweep:
+        return path_safe(sweep)
+    return path_safe(experiment) if experiment else "adhoc"
+
+
+def _register(name: str, fn: Callable) -> None:
+    if not OmegaConf.has_resolver(name):
+        OmegaConf.register_new_resolver(name, fn)
+
+
+_register("geoloc_path_safe", path_safe)
+_register("geoloc_run_name", run_name)
+_register("geoloc_sweep_name", sweep_name)
+
+
+def task_wrapper(task: Callable[[DictConfig], Any]) -> Callable[[DictConfig], Any]:
+    """Run a task so that a failure is logged with the output folder, and loggers are closed.
+
+    In a multirun a failing job logs its error and re-raises, so Hydra records it; the output
+    folder is always printed so the user can find what the job wrote.
+    """
+
+    @functools.wraps(task)
+    def wrapped(cfg: DictConfig) -> Any:
+        try:
+            return task(cfg)
+        except Exception:
+            log.error("%s failed:\n%s", task.__name__, traceback.format_exc())
+            raise
+        finally:
+            output_dir = OmegaConf.select(cfg, "paths.output_dir", default=None)
+            if output_dir:
+                log.info("output folder: %s", output_dir)
+            _close_wandb()
+
+    return wrapped
+
+
+def _close_wandb() -> None:
+    wandb = sys.modules.get("wandb")
+    if wandb is not None and getattr(wandb, "run", None) is not None:
+        wandb.finish()

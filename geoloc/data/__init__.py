@@ -1,0 +1,1 @@
+"""The published dataset layout, its file formats, and the Dataset / DataModule that read it."""

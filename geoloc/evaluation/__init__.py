@@ -1,0 +1,1 @@
+"""Embedding export, retrieval recall, PCA, route localisation and complexity."""

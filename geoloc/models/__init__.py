@@ -1,0 +1,1 @@
+"""Panorama, tile and point encoders, SAFA, the polar transform and the fusion blocks."""

@@ -1,0 +1,1 @@
+"""Sweep output folders -> the paper's tables (Markdown, CSV) and figures (PNG)."""

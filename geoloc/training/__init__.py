@@ -1,0 +1,1 @@
+"""The LightningModule: multi-view InfoNCE, (A)SAM around AdamW, cosine schedule, checkpoints."""

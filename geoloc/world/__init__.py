@@ -1,0 +1,1 @@
+"""OSM -> World: semantic features with heights, the street graph, locations, areas."""

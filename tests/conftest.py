@@ -1,0 +1,63 @@
+"""Shared fixtures: compose the real configs of conf/ with output folders under tmp_path."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, open_dict
+
+from geoloc.apps.runtime import CONF_DIR
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_REFERENCE = REPO.parent / "shared" / "reference"
+PUBLISHED_EXAMPLES = SHARED_REFERENCE / "published-examples" / "datasets"
+PUBLISHED_ROUTES = SHARED_REFERENCE / "published-routes"
+
+
+def compose_config(
+    config_name: str, overrides: Sequence[str] = (), output_dir: Path | None = None
+) -> DictConfig:
+    """Compose ``conf/<config_name>.yaml`` as Hydra's app would, with outputs under ``output_dir``.
+
+    The returned config has its ``hydra`` node filled (run folder = ``output_dir / "run"``) and is
+    registered with HydraConfig, so ``${hydra:...}`` interpolations resolve as in a real run.
+    """
+    extra = [f"paths.output_root={output_dir / 'outputs'}"] if output_dir is not None else []
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name, overrides=[*extra, *overrides], return_hydra_config=True)
+    with open_dict(cfg):
+        cfg.hydra.runtime.output_dir = str((output_dir or REPO / "outputs") / "run")
+        cfg.hydra.runtime.cwd = str(REPO)
+        cfg.hydra.job.num = 0
+    HydraConfig.instance().set_config(cfg)
+    return cfg
+
+
+@pytest.fixture
+def cfg_factory(tmp_path: Path) -> Callable[..., DictConfig]:
+    """``cfg_factory("train", ["model=es"])`` -> a composed config writing under ``tmp_path``."""
+
+    def factory(config_name: str, overrides: Sequence[str] = ()) -> DictConfig:
+        return compose_config(config_name, overrides, output_dir=tmp_path)
+
+    return factory
+
+
+@pytest.fixture
+def published_examples() -> Path:
+    """The real published files of one Union Square location (skip when this checkout lacks them)."""
+    if not PUBLISHED_EXAMPLES.is_dir():
+        pytest.skip(f"published examples not found at {PUBLISHED_EXAMPLES}")
+    return PUBLISHED_EXAMPLES
+
+
+@pytest.fixture
+def published_routes() -> Path:
+    """The authors' published route-localisation embeddings (skip when this checkout lacks them)."""
+    if not PUBLISHED_ROUTES.is_dir():
+        pytest.skip(f"published routes not found at {PUBLISHED_ROUTES}")
+    return PUBLISHED_ROUTES
