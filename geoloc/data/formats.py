@@ -19,9 +19,10 @@ import numpy as np
 
 from geoloc.data.atomic import atomic_write_text
 from geoloc.data.layout import DatasetLayout
+from geoloc.errors import InputError
 
 
-class DatasetFormatError(ValueError):
+class DatasetFormatError(InputError):
     """A dataset file is missing or does not have the published format."""
 
 
