@@ -18,6 +18,8 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from geoloc.errors import InputError
+
 # conf/ sits beside the package in the repository (geoloc is installed editable).
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 MAX_NAME = 120
@@ -58,27 +60,35 @@ _register("geoloc_run_name", run_name)
 _register("geoloc_sweep_name", sweep_name)
 
 
-def task_wrapper(task: Callable[[DictConfig], Any]) -> Callable[[DictConfig], Any]:
-    """Run a task so that a failure is logged with the output folder, and loggers are closed.
+def task_wrapper(app: str) -> Callable[[Callable[[DictConfig], Any]], Callable[[DictConfig], Any]]:
+    """Run an app's task so that failures are reported well and loggers are closed.
 
-    In a multirun a failing job logs its error and re-raises, so Hydra records it; the output
-    folder is always printed so the user can find what the job wrote.
+    Bad input (``InputError``) is the user's to fix: it is printed as ``<app>: error: <message>``
+    without a traceback and the process exits with status 2. Any other failure is a bug: it is
+    logged with its traceback and re-raised, so in a multirun Hydra records the failed job and the
+    others go on. The output folder is always printed so the user can find what the job wrote.
     """
 
-    @functools.wraps(task)
-    def wrapped(cfg: DictConfig) -> Any:
-        try:
-            return task(cfg)
-        except Exception:
-            log.error("%s failed:\n%s", task.__name__, traceback.format_exc())
-            raise
-        finally:
-            output_dir = OmegaConf.select(cfg, "paths.output_dir", default=None)
-            if output_dir:
-                log.info("output folder: %s", output_dir)
-            _close_wandb()
+    def decorate(task: Callable[[DictConfig], Any]) -> Callable[[DictConfig], Any]:
+        @functools.wraps(task)
+        def wrapped(cfg: DictConfig) -> Any:
+            try:
+                return task(cfg)
+            except InputError as e:
+                print(f"{app}: error: {e}", file=sys.stderr)
+                sys.exit(2)
+            except Exception:
+                log.error("%s failed:\n%s", app, traceback.format_exc())
+                raise
+            finally:
+                output_dir = OmegaConf.select(cfg, "paths.output_dir", default=None)
+                if output_dir:
+                    log.info("output folder: %s", output_dir)
+                _close_wandb()
 
-    return wrapped
+        return wrapped
+
+    return decorate
 
 
 def _close_wandb() -> None:
