@@ -34,7 +34,8 @@ class TileRenderer:
     """Renders heading-up map tiles of a World's features.
 
     ``size_px`` pixels on a side showing ``extent_m`` metres; ``png_compression`` is zlib's level
-    (0-9) for ``render_png``.
+    (0-9) for ``render_png``: 3 encodes about twice as fast as zlib's usual 6 for tiles ~25 % larger
+    (docs/performance.md).
     """
 
     def __init__(
@@ -42,7 +43,7 @@ class TileRenderer:
         world_or_features: World | Iterable[Feature],
         size_px: int = 256,
         extent_m: float = 152.0,
-        png_compression: int = 6,
+        png_compression: int = 3,
     ) -> None:
         if int(size_px) <= 0 or not (math.isfinite(extent_m) and extent_m > 0):
             raise ValueError(f"a tile needs size_px > 0 and extent_m > 0, got {size_px} px, {extent_m} m")
