@@ -112,8 +112,13 @@ def category_surface(features: Sequence[Feature], category_id: int) -> BaseGeome
     return shapely.union_all(np.asarray([shapely.make_valid(g) for g in geoms], dtype=object))
 
 
-def category_mesh(features: Sequence[Feature], category_id: int, floor: bool = False) -> trimesh.Trimesh:
-    """The mesh of one category: all its buildings, or its merged flat surface. Empty when it has no features."""
+def category_mesh(
+    features: Sequence[Feature], category_id: int, floor: bool = False, progress: bool = False
+) -> trimesh.Trimesh:
+    """The mesh of one category: all its buildings, or its merged flat surface. Empty when it has no features.
+
+    ``progress`` shows a bar over the buildings (the one category meshed feature by feature).
+    """
     cat = category(category_id)
     mine = [f for f in features if f.category == cat.id]
     if not mine:
@@ -121,7 +126,7 @@ def category_mesh(features: Sequence[Feature], category_id: int, floor: bool = F
     if cat.kind != "building":
         return flat_mesh(category_surface(mine, cat.id))
     vertices, faces = [], []
-    for f in mine:
+    for f in tqdm(mine, desc="buildings", unit="building", leave=False, disable=not progress):
         try:
             m = building_mesh(f.geometry, f.height, f.min_height, floor=floor)
         except ValueError as err:

@@ -95,7 +95,7 @@ def sample_city_cloud(
     bar = tqdm(present, desc="city cloud", unit="category", disable=not progress)
     for cid in bar:
         bar.set_postfix_str(f"{CATEGORIES[cid].name}, {total:,} points")
-        mesh = category_mesh(features, cid)
+        mesh = category_mesh(features, cid, progress=progress)
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), cid]))
         pts = sample_triangles(mesh.triangles, density, rng) if len(mesh.faces) else np.zeros((0, 3))
         clouds.append(cloud_from_world(pts[:, 0], pts[:, 1], pts[:, 2]).astype(np.float32))

@@ -171,3 +171,11 @@ def test_bad_input_is_refused():
         TileRenderer([], size_px=0)
     with pytest.raises(ValueError, match=r"way/9 \(buildings\)"):
         TileRenderer([Feature("way/9", BUILDING, LineString([(0, 0), (1, 1)]))])
+
+
+def test_features_are_rotated_into_the_heading_frame_exactly():
+    road = Feature("r", BY_NAME["roads_residential"].id, LineString([(110, 50), (120, 50)]))
+    far = Feature("far", BUILDING, box(900, 900, 910, 910), height=5.0)
+    geoms, cats = TileRenderer([far, road]).heading_frame_features((100.0, 50.0), 90.0)  # facing east
+    assert cats.tolist() == [road.category]
+    np.testing.assert_allclose(np.asarray(geoms[0].coords), [[0, 10], [0, 20]], atol=1e-9)
