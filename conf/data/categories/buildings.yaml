@@ -1,0 +1,2 @@
+# The paper's semantic ablation: buildings only (id 4).
+keep: [4]

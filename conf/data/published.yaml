@@ -1,0 +1,11 @@
+# The released 2.5D-map dataset (ZhouMengjie/2-5DMap-Dataset): data=published data.root=<datasets folder>.
+# Everything else as data=generated; the areas are the release's.
+defaults:
+  - generated
+  - _self_
+
+root: ???
+train_areas: [trainstreetlearnU_cmu5kU]   # Manhattan + Pittsburgh, 98,767 locations
+val_areas: [hudsonriver5kU]
+test_areas: [unionsquare5kU, wallstreet5kU]
+tile_extent_m: 152.0

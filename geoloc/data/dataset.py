@@ -1,0 +1,345 @@
+"""``GeolocDataset``: the locations of one area of a dataset folder in the published layout.
+
+A sample (``docs/architecture.md``, "Batches") holds V views stacked on the first axis:
+``panorama`` (V, 3, Hp, Wp), ``tile`` (V, 3, S, S), ``points`` (V, N, 3) in [-1, 1], ``labels``
+(V, N, 24) one-hot, ``xyz`` (V, N, 3) metres in the heading frame relative to the location, plus
+``index``, ``global_index``, ``lat``, ``lon``, ``heading``. Only the modalities asked for are read
+and computed. The panorama, tile and crop are read once per sample; each view augments them
+independently (in training; evaluation samples are not augmented).
+
+Randomness: in training each process (main or DataLoader worker) owns a numpy generator, seeded
+from torch's per-worker seed (see ``GeolocDataModule``'s ``seed_worker``); in evaluation every
+sample draws from ``SeedSequence([seed, index])``, so every evaluation sees the same points.
+torchvision's augmentations draw from torch's global generator, which is seeded per sample from
+that numpy generator inside ``torch.random.fork_rng`` (the caller's torch stream is untouched).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from PIL import Image
+from torch.utils.data import Dataset
+
+from geoloc.data.augmentation import (
+    Augmentation,
+    ImageTransform,
+    augmentation_from_config,
+    jitter_points,
+    remove_random_points,
+)
+from geoloc.data.city_cloud import CityCloud
+from geoloc.data.crop import bounding_half, crop_file_dirs, crop_rotated, read_crop_file
+from geoloc.data.formats import DatasetFormatError, read_area_split, read_nodes
+from geoloc.data.layout import DatasetLayout
+from geoloc.data.point_sampling import PointSampling, pc_normalize, sample_points
+from geoloc.errors import InputError
+from geoloc.world.categories import category, onehot
+
+log = logging.getLogger(__name__)
+
+MODALITIES = ("panorama", "tile", "points")
+CROP_FILE_MODES = ("auto", "never", "require")
+
+
+class EmptyCropError(DatasetFormatError):
+    """No city-cloud point lies in a location's crop."""
+
+
+def category_ids(keep: Sequence[int | str] | None) -> np.ndarray | None:
+    """Semantic ids (K,) int64 to keep (names or ids), or None for all categories."""
+    if keep is None:
+        return None
+    try:
+        return np.array(sorted({category(k).id for k in keep}), np.int64)
+    except KeyError as e:
+        raise InputError(f"data.categories.keep: {e.args[0]}") from None
+
+
+class GeolocDataset(Dataset):
+    """One area of a dataset folder; ``train`` selects augmentation, V = 2 views and random draws.
+
+    ``root`` is the dataset folder (the released ``datasets/`` folder or one written by
+    ``geoloc-prepare``), ``area`` the name of its split files in ``csv/``. ``clouds`` lets several
+    datasets of one city share one ``CityCloud``.
+    """
+
+    def __init__(
+        self,
+        root: str | os.PathLike,
+        area: str,
+        train: bool,
+        *,
+        modalities: Sequence[str] = MODALITIES,
+        views: int | None = None,
+        panorama_size: Sequence[int] = (224, 448),
+        tile_size: int = 224,
+        tile_extent_m: float = 152.0,
+        sampling: Mapping | PointSampling | None = None,
+        augmentation: Mapping | Augmentation | None = None,
+        categories: Sequence[int | str] | None = None,
+        normalize_images: bool = True,
+        crop_files: str = "auto",
+        seed: int = 0,
+        cache_dir: str | os.PathLike | None = None,
+        cell_m: float = 16.0,
+        release: str = "2019",
+        verify_nodes: bool = True,
+        clouds: dict[str, CityCloud] | None = None,
+    ) -> None:
+        self.layout = DatasetLayout(Path(root).expanduser(), release=release)
+        if not self.layout.root.is_dir():
+            raise DatasetFormatError(f"{self.layout.root}: dataset folder not found")
+        self.area = area
+        self.train = bool(train)
+        unknown = set(modalities) - set(MODALITIES)
+        if unknown or not modalities:
+            raise InputError(f"data.modalities: unknown {sorted(unknown)} (known: {', '.join(MODALITIES)})"
+                             if unknown else "data.modalities is empty")
+        self.modalities = tuple(m for m in MODALITIES if m in modalities)
+        self.views = int(views) if views is not None else (2 if self.train else 1)
+        if self.views < 1:
+            raise InputError(f"data.views must be at least 1, got {self.views}")
+        self.panorama_hw = (int(panorama_size[0]), int(panorama_size[1]))
+        self.tile_size = int(tile_size)
+        self.half = float(tile_extent_m) / 2.0  # the crop covers exactly the tile's ground extent
+        self.sampling = PointSampling.from_config(sampling)
+        if isinstance(augmentation, Augmentation):
+            self.augmentation = augmentation
+        else:
+            self.augmentation = augmentation_from_config(augmentation)
+        self.augment = self.train  # evaluation samples are never augmented
+        self.keep_ids = category_ids(categories)
+        if crop_files not in CROP_FILE_MODES:
+            raise InputError(f"data.crop_files: {crop_files!r} is not one of {', '.join(CROP_FILE_MODES)}")
+        self.seed = int(seed)
+
+        self.split = read_area_split(self.layout, area)
+        self.cities = sorted(set(self.split.city.tolist()))
+        if verify_nodes:
+            self._verify_nodes()
+        self._check_folders()
+
+        aug = self.augmentation if self.augment else Augmentation()
+        self.panorama_transform = ImageTransform(aug.panorama, normalize=normalize_images)
+        self.tile_transform = ImageTransform(aug.tile, normalize=normalize_images)
+        self.point_augmentation = aug.points
+        self._torch_draws = self.augment and any(
+            a.color_jitter or a.erasing or a.noise_std > 0 for a in (aug.panorama, aug.tile)
+        )
+
+        self.clouds: dict[str, CityCloud] = {}
+        self.crop_paths: list[Path | None] = [None] * len(self.split)
+        if "points" in self.modalities:
+            shared = clouds if clouds is not None else {}
+            for city in self.cities:
+                if city not in shared:
+                    shared[city] = CityCloud(self.layout, city, cache_dir=cache_dir, cell_m=cell_m)
+                self.clouds[city] = shared[city]
+                _ = self.clouds[city].xyz  # fail now, naming the file, if the cloud is missing or malformed
+            self.crop_paths = self._find_crop_files(crop_files)
+        self.short_crops = 0
+        self._rng: np.random.Generator | None = None
+        self._rng_pid = -1
+
+    # -- set-up checks ------------------------------------------------------------------------------
+    def _verify_nodes(self) -> None:
+        """Where a city's nodes.txt is present, the split's global indices must point at its pano ids."""
+        for city in self.cities:
+            path = self.layout.nodes_txt(city)
+            if not path.is_file():
+                continue
+            nodes = read_nodes(path)
+            rows = np.flatnonzero(self.split.city == city)
+            g = self.split.global_index[rows]
+            if g.max() >= len(nodes.pano_id):
+                bad = int(rows[np.argmax(g)])
+                raise DatasetFormatError(
+                    f"{self.layout.area_set_csv(self.area)}:{bad + 1}: global index {int(g.max())} beyond the "
+                    f"{len(nodes.pano_id)} rows of {path}"
+                )
+            wrong = np.flatnonzero(nodes.pano_id[g] != self.split.pano_id[rows])
+            if wrong.size:
+                r = int(rows[wrong[0]])
+                raise DatasetFormatError(
+                    f"{self.layout.area_set_csv(self.area)}:{r + 1}: global index {int(self.split.global_index[r])} is "
+                    f"{nodes.pano_id[self.split.global_index[r]]!r} in {path}, "
+                    f"but the split says {self.split.pano_id[r]!r}"
+                )
+
+    def _check_folders(self) -> None:
+        for city in self.cities:
+            if "panorama" in self.modalities and not self.layout.jpeg_dir(city).is_dir():
+                raise DatasetFormatError(f"{self.layout.jpeg_dir(city)}: panorama folder not found")
+            if "tile" in self.modalities and not self.layout.tile_dir(city).is_dir():
+                raise DatasetFormatError(f"{self.layout.tile_dir(city)}: tile folder not found")
+
+    def _find_crop_files(self, mode: str) -> list[Path | None]:
+        """Per row, the published crop file to use, or None for the grid index."""
+        paths: list[Path | None] = [None] * len(self.split)
+        if mode == "never":
+            return paths
+        dirs = crop_file_dirs(self.layout, self.area)
+        # one listing per folder instead of a stat per location (98k in the training area)
+        listed = [set(os.listdir(d)) for d in dirs]
+        for i, pano_id in enumerate(self.split.pano_id.tolist()):
+            name = f"{pano_id}.npy"
+            for folder, names in zip(dirs, listed, strict=True):
+                if name in names:
+                    paths[i] = folder / name
+                    break
+        missing = sum(p is None for p in paths)
+        if mode == "require" and missing:
+            first = next(i for i, p in enumerate(paths) if p is None)
+            tried = ", ".join(str(d) for d in dirs) or f"{self.layout.crop_index_dir(self.area)} (absent)"
+            raise DatasetFormatError(
+                f"{missing} locations of area {self.area!r} have no crop file, e.g. {self.split.pano_id[first]}.npy "
+                f"(looked in {tried})"
+            )
+        if missing < len(paths):
+            log.info("area %s: %d of %d locations use published crop files", self.area, len(paths) - missing,
+                     len(paths))
+        return paths
+
+    def prepare(self) -> None:
+        """Build the cloud caches the samples will need (labels, and the grid where crop files are missing)."""
+        for city, cloud in self.clouds.items():
+            _ = cloud.labels
+            rows = self.split.city == city
+            if any(p is None for p, r in zip(self.crop_paths, rows, strict=True) if r):
+                _ = cloud.grid
+
+    # -- randomness ---------------------------------------------------------------------------------
+    def reseed(self, seed: np.random.SeedSequence | int) -> None:
+        """Give this process's training generator a new seed (DataLoader worker initialisation)."""
+        self._rng = np.random.default_rng(seed)
+        self._rng_pid = os.getpid()
+
+    def generator(self, index: int) -> np.random.Generator:
+        """The generator a sample draws from: per process in training, per (seed, index) in evaluation."""
+        if not self.train:
+            return np.random.default_rng(np.random.SeedSequence([self.seed, int(index)]))
+        if self._rng is None or self._rng_pid != os.getpid():
+            # first use in this process (a worker the DataModule did not seed): torch's per-worker seed
+            self.reseed(np.random.SeedSequence([torch.initial_seed(), self.seed]))
+        return self._rng
+
+    # -- reading ------------------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self.split)
+
+    def _where(self, i: int) -> str:
+        return f"location {self.split.pano_id[i]} (row {i} of area {self.area!r})"
+
+    def load_panorama(self, i: int) -> Image.Image:
+        """The panorama of row ``i`` as an RGB image of the network size (Wp x Hp)."""
+        city, pano_id = self.split.city[i], self.split.pano_id[i]
+        path = self.layout.panorama(city, pano_id)
+        h, w = self.panorama_hw
+        try:
+            with Image.open(path) as image:
+                image.draft("RGB", (w, h))  # JPEG: decode at 1/2, 1/4 or 1/8 scale when that still covers (w, h)
+                image = image.convert("RGB")
+        except FileNotFoundError:
+            raise DatasetFormatError(f"{path}: panorama not found ({self._where(i)})") from None
+        except (OSError, SyntaxError, ValueError) as e:
+            raise DatasetFormatError(f"{path}: cannot decode the panorama ({e}; {self._where(i)})") from None
+        if image.size != (w, h):
+            image = image.resize((w, h), Image.Resampling.BILINEAR)
+        return image
+
+    def load_tile(self, i: int) -> Image.Image:
+        """The z18 tile of row ``i`` (RGBA PNG) as an RGB image of S x S."""
+        path = self.layout.tile(self.split.city[i], int(self.split.global_index[i]))
+        try:
+            with Image.open(path) as image:
+                image = image.convert("RGB")  # drops alpha like the published loader
+        except FileNotFoundError:
+            raise DatasetFormatError(f"{path}: tile not found ({self._where(i)})") from None
+        except (OSError, SyntaxError, ValueError) as e:
+            raise DatasetFormatError(f"{path}: cannot decode the tile ({e}; {self._where(i)})") from None
+        if image.size != (self.tile_size, self.tile_size):
+            image = image.resize((self.tile_size, self.tile_size), Image.Resampling.BILINEAR)
+        return image
+
+    def crop(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """The crop of row ``i``: ``xyz`` (M, 3) float32 heading frame relative to the location, ``labels`` (M,) uint8.
+
+        Only the kept categories; an empty crop is an ``EmptyCropError`` naming the location.
+        """
+        city = self.split.city[i]
+        cloud = self.clouds[city]
+        center = np.array([self.split.x[i], 0.0, self.split.minus_y[i]])
+        crop_path = self.crop_paths[i]
+        if crop_path is not None:
+            candidates = read_crop_file(crop_path, len(cloud))
+        else:
+            candidates = cloud.grid.square((center[0], center[2]), bounding_half(self.half))
+        # ascending indices read the memory-mapped cloud front to back
+        candidates = np.sort(candidates)
+        labels = np.asarray(cloud.labels[candidates])
+        if self.keep_ids is not None:
+            wanted = np.isin(labels, self.keep_ids)
+            candidates, labels = candidates[wanted], labels[wanted]
+        xyz, keep = crop_rotated(cloud.xyz[candidates], center, float(self.split.heading[i]), self.half)
+        if keep.size == 0:
+            which = "" if self.keep_ids is None else f" of categories {self.keep_ids.tolist()}"
+            source = crop_path if crop_path is not None else cloud.layout.cloud_xyz(city)
+            raise EmptyCropError(
+                f"no city-cloud points{which} within +-{self.half:g} m of {self._where(i)} at cloud x "
+                f"{center[0]:.1f}, z {center[2]:.1f}, heading {self.split.heading[i]:g} (from {source})"
+            )
+        return xyz, labels[keep]
+
+    def _point_view(self, xyz: np.ndarray, labels: np.ndarray, rng: np.random.Generator, i: int) -> dict:
+        aug = self.point_augmentation
+        if aug.jitter_sigma_m > 0:
+            xyz = jitter_points(xyz, rng, aug.jitter_sigma_m, aug.jitter_clip_m)
+        if aug.remove_fraction is not None:
+            kept = remove_random_points(xyz.shape[0], rng, aug.remove_fraction)
+            xyz, labels = xyz[kept], labels[kept]
+        s = self.sampling
+        chosen, short = sample_points(xyz, s.num_points, s.method, rng, quick=s.quick)
+        if short:
+            self.short_crops += 1
+            if self.short_crops == 1:
+                log.warning("%s: crop has %d points, fewer than %d; filling by repetition (further cases counted "
+                            "in dataset.short_crops)", self._where(i), xyz.shape[0], s.num_points)
+        if aug.shuffle:
+            chosen = rng.permutation(chosen)
+        sampled = xyz[chosen]
+        return {"points": pc_normalize(sampled), "labels": onehot(labels[chosen]), "xyz": sampled}
+
+    def __getitem__(self, index: int) -> dict:
+        i = int(index)
+        if not 0 <= i < len(self):
+            raise IndexError(f"index {i} outside area {self.area!r} of {len(self)} locations")
+        rng = self.generator(i)
+        sample: dict = {}
+        if "panorama" in self.modalities or "tile" in self.modalities:
+            torch_seed = int(rng.integers(2**63)) if self._torch_draws else None
+            with torch.random.fork_rng(devices=[], enabled=torch_seed is not None):
+                if torch_seed is not None:
+                    torch.manual_seed(torch_seed)
+                if "panorama" in self.modalities:
+                    image = self.load_panorama(i)
+                    sample["panorama"] = torch.stack([self.panorama_transform(image, rng) for _ in range(self.views)])
+                if "tile" in self.modalities:
+                    image = self.load_tile(i)
+                    sample["tile"] = torch.stack([self.tile_transform(image, rng) for _ in range(self.views)])
+        if "points" in self.modalities:
+            xyz, labels = self.crop(i)
+            views = [self._point_view(xyz, labels, rng, i) for _ in range(self.views)]
+            for key in ("points", "labels", "xyz"):
+                sample[key] = torch.from_numpy(np.stack([v[key] for v in views]))
+        sample["index"] = i
+        sample["global_index"] = int(self.split.global_index[i])
+        sample["lat"] = float(self.split.lat[i])
+        sample["lon"] = float(self.split.lon[i])
+        sample["heading"] = float(self.split.heading[i])
+        return sample
