@@ -1,0 +1,315 @@
+"""How things look in a panorama, independent of the map's style.
+
+Colours here are photographic materials (brick, limestone, glass, asphalt, grass, foliage), drawn
+per building or object from its identity key and the seed (``geoloc.views.hashing``), never from
+its map category's colour: the tile palette (``geoloc.maps.tile_style``) is tested against them.
+
+- **Facades**: a material with a per-building tint, a window grid in facade coordinates (u =
+  metres along the wall ring, z = height): floor height, window pitch and size, style (punched
+  windows, ribbon windows, curtain wall), a shop-front ground floor with glazing and a sign band,
+  a parapet; every window's glass varies (blinds, reflections, lit rooms at dusk).
+- **Light**: direct sun on a surface by its normal (Lambert), plus diffuse sky light; no cast
+  shadows.
+- **Ground**: each material of ``geoloc.views.ground`` has a base colour and fractal texture
+  looked up at world coordinates; water mirrors the sky; fine texture fades with distance, where
+  it would only alias.
+- **Objects**: cars, people, trees, scaffolding.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from geoloc.views import ground as g
+from geoloc.views import solids as sk
+from geoloc.views.hashing import hash_uniform
+from geoloc.views.sky import Conditions
+from geoloc.views.textures import sample
+
+# Facade materials: (name, RGB in [0, 1], weight, texture strength, glass style bias).
+FACADE_MATERIALS: tuple[tuple[str, tuple[float, float, float], float, float], ...] = (
+    ("red brick", (0.55, 0.25, 0.18), 3.0, 0.22),
+    ("dark brick", (0.38, 0.20, 0.16), 2.0, 0.22),
+    ("brown brick", (0.48, 0.33, 0.24), 2.0, 0.2),
+    ("brownstone", (0.40, 0.28, 0.22), 1.5, 0.15),
+    ("limestone", (0.72, 0.66, 0.54), 2.0, 0.10),
+    ("sandstone", (0.70, 0.56, 0.40), 1.0, 0.12),
+    ("concrete", (0.56, 0.56, 0.54), 2.0, 0.12),
+    ("dark stone", (0.32, 0.31, 0.30), 1.0, 0.10),
+    ("glass blue", (0.20, 0.30, 0.38), 1.2, 0.05),
+    ("glass green", (0.20, 0.33, 0.32), 0.8, 0.05),
+    ("terracotta", (0.64, 0.36, 0.26), 1.0, 0.15),
+    ("sage render", (0.46, 0.50, 0.40), 0.6, 0.08),
+    ("blue-grey render", (0.38, 0.44, 0.50), 0.6, 0.08),
+    ("ochre render", (0.70, 0.54, 0.30), 0.6, 0.08),
+)
+GLASS_MATERIALS = (8, 9)
+ROOF = np.array([0.24, 0.23, 0.22])
+CAR_COLOURS = np.array([
+    (0.82, 0.82, 0.80), (0.07, 0.07, 0.08), (0.55, 0.56, 0.57), (0.32, 0.33, 0.35), (0.10, 0.14, 0.32),
+    (0.50, 0.07, 0.06), (0.18, 0.30, 0.52), (0.60, 0.54, 0.42), (0.90, 0.70, 0.08), (0.15, 0.28, 0.18),
+])
+CAR_WEIGHTS = np.array([4.0, 4.0, 3.0, 3.0, 1.5, 1.2, 1.2, 0.6, 1.2, 0.4])
+CLOTHES = np.array([
+    (0.08, 0.08, 0.10), (0.15, 0.20, 0.35), (0.55, 0.10, 0.10), (0.80, 0.78, 0.72), (0.35, 0.35, 0.38),
+    (0.55, 0.45, 0.30), (0.20, 0.35, 0.25), (0.60, 0.30, 0.50), (0.85, 0.60, 0.15),
+])
+SKIN = np.array([(0.88, 0.70, 0.58), (0.70, 0.50, 0.38), (0.45, 0.30, 0.22), (0.95, 0.80, 0.70)])
+
+# Ground materials: base colour, texture strength, coarse (patch) strength.
+GROUND_BASE = np.zeros((g.NUM_MATERIALS, 3), np.float32)
+GROUND_TEXTURE = np.zeros(g.NUM_MATERIALS, np.float32)
+GROUND_PATCH = np.zeros(g.NUM_MATERIALS, np.float32)
+for _m, _rgb, _tex, _patch in (
+    (g.BACKGROUND, (0.45, 0.43, 0.39), 0.25, 0.25),
+    (g.SIDEWALK, (0.58, 0.57, 0.54), 0.12, 0.10),
+    (g.KERB, (0.66, 0.65, 0.62), 0.08, 0.05),
+    (g.ASPHALT, (0.29, 0.29, 0.30), 0.20, 0.18),
+    (g.SERVICE, (0.34, 0.34, 0.34), 0.20, 0.20),
+    (g.PAINT_WHITE, (0.82, 0.82, 0.78), 0.10, 0.12),
+    (g.PAINT_YELLOW, (0.78, 0.60, 0.16), 0.10, 0.12),
+    (g.GRASS, (0.27, 0.38, 0.15), 0.35, 0.25),
+    (g.FOREST_FLOOR, (0.24, 0.21, 0.14), 0.40, 0.25),
+    (g.WATER, (0.10, 0.17, 0.19), 0.15, 0.10),
+    (g.PAVERS, (0.52, 0.40, 0.34), 0.25, 0.10),
+    (g.FOOTWAY, (0.55, 0.54, 0.50), 0.15, 0.12),
+    (g.CYCLEWAY, (0.22, 0.42, 0.27), 0.15, 0.15),
+    (g.STEPS, (0.57, 0.55, 0.50), 0.15, 0.10),
+    (g.DIRT, (0.44, 0.36, 0.26), 0.30, 0.25),
+    (g.GRAVEL, (0.41, 0.38, 0.34), 0.40, 0.15),
+    (g.RAIL, (0.33, 0.27, 0.23), 0.10, 0.05),
+    (g.FLOOR, (0.30, 0.30, 0.30), 0.10, 0.05),
+    (g.STONE, (0.49, 0.47, 0.44), 0.25, 0.15),
+):
+    GROUND_BASE[_m], GROUND_TEXTURE[_m], GROUND_PATCH[_m] = _rgb, _tex, _patch
+
+
+@dataclass
+class Textures:
+    """The noise tiles every panorama of a renderer shares (made once from the seed)."""
+
+    fine: np.ndarray
+    coarse: np.ndarray
+    clouds: np.ndarray
+    leaves: np.ndarray
+    table: np.ndarray  # (4096,) uniform draws for per-window variation
+
+
+@dataclass
+class SolidLooks:
+    """Per-solid appearance parameters, (N,) arrays (N solids), drawn from (seed, key)."""
+
+    colour: np.ndarray  # (N, 3)
+    texture: np.ndarray
+    floor_h: np.ndarray
+    ground_h: np.ndarray
+    pitch: np.ndarray
+    window_w: np.ndarray
+    window_h: np.ndarray
+    style: np.ndarray  # 0 punched, 1 ribbon, 2 curtain wall, 3 blank
+    shop: np.ndarray
+    glass: np.ndarray  # (N, 3)
+    accent: np.ndarray  # (N, 3): sign bands, clothes, car trim
+
+    def take(self, index: np.ndarray) -> SolidLooks:
+        return SolidLooks(*[getattr(self, n)[index] for n in SolidLooks.__dataclass_fields__])
+
+    @staticmethod
+    def concatenate(parts: list[SolidLooks]) -> SolidLooks:
+        return SolidLooks(*[np.concatenate([getattr(p, n) for p in parts]) for n in SolidLooks.__dataclass_fields__])
+
+
+def solid_looks(kind: np.ndarray, key: np.ndarray, seed: int) -> SolidLooks:
+    """Draw the looks of N solids of the given kinds and identity keys."""
+    n = kind.shape[0]
+    key = np.asarray(key, np.uint64) ^ np.uint64(seed * 0x9E37 + 1)
+    u = np.stack([hash_uniform(key, salt=100 + s) for s in range(14)], axis=0) if n else np.zeros((14, 0))
+    weights = np.array([m[2] for m in FACADE_MATERIALS])
+    material = np.searchsorted(np.cumsum(weights) / weights.sum(), u[0], side="right").clip(0, len(weights) - 1)
+    base = np.array([m[1] for m in FACADE_MATERIALS])[material]
+    tint = 1.0 + 0.16 * (u[1:4].T - 0.5)
+    colour = base * tint * (0.88 + 0.24 * u[4])[:, None]
+    texture = np.array([m[3] for m in FACADE_MATERIALS])[material]
+    style = np.where(np.isin(material, GLASS_MATERIALS), 2, np.where(u[5] < 0.18, 1, np.where(u[5] > 0.95, 3, 0)))
+    glass = np.stack([0.10 + 0.08 * u[6], 0.13 + 0.08 * u[6], 0.16 + 0.10 * u[7]], axis=1)
+    accent = np.stack([u[8], u[9], u[10]], axis=1) * 0.8 + 0.1
+    looks = SolidLooks(
+        colour=colour, texture=texture, floor_h=3.0 + 1.1 * u[11], ground_h=3.8 + 1.4 * u[12],
+        pitch=1.7 + 2.2 * u[13], window_w=0.35 + 0.3 * u[2], window_h=0.42 + 0.25 * u[3], style=style,
+        shop=u[9] < 0.55, glass=glass, accent=accent,
+    )
+    # Non-building solids: colours of their own kind.
+    car = (kind == sk.CAR_BODY) | (kind == sk.CAR_CABIN)
+    if np.any(car):
+        which = np.searchsorted(np.cumsum(CAR_WEIGHTS) / CAR_WEIGHTS.sum(), u[0][car], side="right").clip(0, 9)
+        looks.colour[car] = CAR_COLOURS[which]
+    ped = kind == sk.PEDESTRIAN
+    if np.any(ped):
+        looks.colour[ped] = CLOTHES[(u[1][ped] * len(CLOTHES)).astype(int)]
+        looks.accent[ped] = CLOTHES[(u[2][ped] * len(CLOTHES)).astype(int)]
+        looks.glass[ped] = SKIN[(u[3][ped] * len(SKIN)).astype(int)]
+    green = (kind == sk.CROWN) | (kind == sk.TREELINE)
+    if np.any(green):
+        looks.colour[green] = np.stack([0.13 + 0.10 * u[1][green], 0.22 + 0.12 * u[2][green],
+                                        0.07 + 0.07 * u[3][green]], axis=1)
+    trunk = kind == sk.TRUNK
+    if np.any(trunk):
+        looks.colour[trunk] = np.stack([0.26 + 0.08 * u[1][trunk]] * 3, axis=1) * [1.0, 0.85, 0.70]
+    scaffold = kind == sk.SCAFFOLD
+    if np.any(scaffold):
+        nets = np.array([(0.14, 0.26, 0.18), (0.16, 0.22, 0.36), (0.55, 0.56, 0.55), (0.20, 0.20, 0.21)])
+        looks.colour[scaffold] = nets[(u[1][scaffold] * 4).astype(int)]
+    return looks
+
+
+def _lambert(nx: np.ndarray, ny: np.ndarray, nz: np.ndarray | float, cond: Conditions) -> np.ndarray:
+    s = cond.sun_vector().astype(np.float32)
+    return np.maximum(nx * s[0] + ny * s[1] + nz * s[2], 0.0)
+
+
+def shade_solids(
+    kind: np.ndarray, looks: SolidLooks, solid: np.ndarray, nx: np.ndarray, ny: np.ndarray, back: np.ndarray,
+    z_top: np.ndarray, z_bottom: np.ndarray, owner: np.ndarray, u: np.ndarray, z: np.ndarray, depth: np.ndarray,
+    elevation: np.ndarray, cond: Conditions, tex: Textures,
+) -> np.ndarray:
+    """Colours (P, 3) of P pixels that see solids.
+
+    Per hit (K ray hits): ``kind``, ``looks``, ``solid`` id, surface normal (``nx``, ``ny``), ``back``
+    (seen from inside: a roof or an underside), the span's ``z_top`` and ``z_bottom``. Per pixel:
+    ``owner`` its hit, facade coordinate ``u`` and height ``z`` (m) of the point seen, horizontal
+    ``depth``, the pixel's ``elevation`` (radians).
+    """
+    f32 = np.float32
+    # Light per hit: direct sun by the wall's normal plus sky light; roofs face up.
+    light_k = f32(cond.ambient) + f32(cond.direct) * _lambert(nx.astype(f32), ny.astype(f32), 0.0, cond)
+    up = f32(cond.ambient + cond.direct * max(cond.sun_vector()[2], 0.0))
+    roof_k = back & np.isin(kind, (sk.BUILDING, sk.SCAFFOLD, sk.CAR_BODY, sk.CAR_CABIN))
+    light_k[roof_k] = up
+    albedo_k = looks.colour.astype(f32)
+    roof_only = roof_k & (kind == sk.BUILDING)
+    albedo_k[roof_only] = ROOF
+    k = kind[owner]
+    colour = albedo_k[owner]
+    light = light_k[owner]
+
+    b = np.flatnonzero((k == sk.BUILDING) & ~roof_k[owner])
+    if b.size:
+        _facade(colour, b, looks, owner[b], solid[owner[b]], u[b], z[b], z_top[owner[b]], depth[b], cond, tex)
+    under = np.flatnonzero(roof_k[owner] & (elevation > 0))
+    if under.size:  # above the camera a back face is an underside, in shadow
+        light[under] = f32(cond.ambient * 0.6)
+    c = np.flatnonzero(((k == sk.CAR_BODY) | (k == sk.CAR_CABIN)) & ~roof_k[owner])
+    if c.size:
+        _car(colour, c, k[c], u[c], z[c], z_top[owner[c]])
+    p = np.flatnonzero(k == sk.PEDESTRIAN)
+    if p.size:
+        zz, o = z[p], owner[p]
+        colour[p] = np.where((zz < 0.85)[:, None], looks.accent[o] * 0.6,
+                             np.where((zz < z_top[o] - 0.25)[:, None], looks.colour[o], looks.glass[o] * 0.8))
+    t = np.flatnonzero(k == sk.TRUNK)
+    if t.size:
+        colour[t] *= (1.0 + (sample(tex.fine, u[t] * 3.1, z[t] * 3.1, 1.0) - 0.5))[:, None]
+    f = np.flatnonzero((k == sk.CROWN) | (k == sk.TREELINE))
+    if f.size:
+        o = owner[f]
+        leaf = sample(tex.leaves, u[f] * 2.3 + solid[o] * 7.0, z[f] * 2.3, 1.0)
+        bottom, top = z_bottom[o].astype(f32), z_top[o].astype(f32)
+        height_frac = np.clip((z[f] - bottom) / np.maximum(top - bottom, 0.5), 0.0, 1.0)
+        colour[f] *= ((0.55 + 0.9 * leaf) * (0.8 + 0.35 * height_frac))[:, None]
+        nz = height_frac * 2.0 - 1.0
+        horiz = np.sqrt(np.maximum(1.0 - nz * nz, 0.0))
+        light[f] = f32(cond.ambient * 0.85) + f32(cond.direct * 0.8) * _lambert(
+            nx[o].astype(f32) * horiz, ny[o].astype(f32) * horiz, nz, cond)
+    s = np.flatnonzero(k == sk.SCAFFOLD)
+    if s.size:
+        pipe = (np.mod(u[s], 2.1) < 0.09) | (np.mod(z[s], 2.0) < 0.08)
+        grain = sample(tex.fine, u[s] * 3.1, z[s] * 3.1, 1.0) - 0.5
+        colour[s] = np.where(pipe[:, None], f32(0.55), colour[s] * (1.0 + 0.4 * grain)[:, None])
+    tint = (f32(cond.sun_colour.mean()) * (0.92 + 0.08 * cond.sun_colour)).astype(f32)
+    colour *= light[:, None] * tint[None, :]
+    return colour
+
+
+def _facade(colour: np.ndarray, idx: np.ndarray, looks: SolidLooks, owner: np.ndarray, solid: np.ndarray,
+            u: np.ndarray, z: np.ndarray, top: np.ndarray, depth: np.ndarray, cond: Conditions, tex: Textures
+            ) -> None:
+    """Paint facade pixels ``idx`` of ``colour`` (their base colour) in place: texture, windows, shops."""
+    f32 = np.float32
+    far = np.clip(depth * f32(1.0 / 60.0), 0.0, 1.0)  # beyond ~60 m the grain would only alias
+    brick = sample(tex.fine, u * 9.0, z * 13.0, 1.0) - 0.5
+    colour[idx] *= (1.0 + looks.texture[owner].astype(f32) * brick * (1.6 - far))[:, None]
+    style = looks.style[owner]
+    pitch, floor_h, ground_h = looks.pitch[owner], looks.floor_h[owner], looks.ground_h[owner]
+    shop = looks.shop[owner] & (top > ground_h + 2.0)
+    start = np.where(shop, ground_h, 0.6)
+    cu = u / pitch
+    col = np.floor(cu)
+    cz = (z - start) / floor_h
+    row = np.floor(cz)
+    ww = np.where(style == 1, 0.92, np.where(style == 2, 0.94, looks.window_w[owner]))
+    wh = np.where(style == 2, 0.9, looks.window_h[owner])
+    in_window = (np.abs(cu - col - 0.5) < ww * 0.5) & (np.abs(cz - row - 0.55) < wh * 0.5)
+    in_window &= (z > start) & (z < top - 0.9) & (style != 3)
+    w = np.flatnonzero(in_window)
+    if w.size:
+        ids = (solid[w] * 7919 + row[w].astype(np.int64) * 131 + col[w].astype(np.int64)) & 4095
+        pane = tex.table[ids]
+        sky_tint = (cond.horizon * 0.55 + cond.zenith * 0.45).astype(f32)
+        glass = looks.glass[owner[w]].astype(f32) * (0.7 + 0.6 * pane)[:, None] + sky_tint[None, :] * (
+            0.075 + 0.175 * pane)[:, None]
+        lit = pane > 1.0 - cond.warm_windows
+        glass[lit] = (0.95, 0.78, 0.48)
+        colour[idx[w]] = glass
+    # Shop fronts: glazing between a plinth and a sign band, mullions every 2.5 m.
+    ground = np.flatnonzero(shop & (z < ground_h))
+    if ground.size:
+        gz, gu, gh = z[ground], u[ground], ground_h[ground]
+        shop_id = (solid[ground] * 31 + np.floor(gu / 7.5).astype(np.int64)) & 4095
+        sign = (gz > gh - 0.85) & (gz < gh - 0.2)
+        window = (gz > 0.45) & (gz < gh - 1.0) & (np.mod(gu, 2.5) > 0.12)
+        shade = tex.table[shop_id]
+        sign_colour = np.stack([tex.table[(shop_id + 1) & 4095], tex.table[(shop_id + 2) & 4095],
+                                tex.table[(shop_id + 3) & 4095]], axis=1) * 0.8 + 0.1
+        glazing = looks.glass[owner[ground]] * (0.6 + 0.6 * shade[:, None]) + 0.05
+        colour[idx[ground]] = np.where(window[:, None], glazing,
+                                       np.where(sign[:, None], sign_colour, colour[idx[ground]] * 0.8))
+    parapet = np.flatnonzero(z > top - 0.5)
+    colour[idx[parapet]] *= np.float32(0.82)
+
+
+def _car(colour: np.ndarray, idx: np.ndarray, kind: np.ndarray, u: np.ndarray, z: np.ndarray, top: np.ndarray
+         ) -> None:
+    """Paint car pixels ``idx`` of ``colour`` (their body colour) in place: tyres and windows."""
+    colour[idx[z < 0.38]] = (0.05, 0.05, 0.05)
+    window = (kind == sk.CAR_CABIN) & (z < top - 0.07) & (np.mod(u, 1.3) > 0.12)
+    colour[idx[window]] = (0.07, 0.09, 0.11)
+
+
+def shade_ground(
+    material: np.ndarray, x: np.ndarray, y: np.ndarray, depth: np.ndarray, reflection: np.ndarray,
+    cond: Conditions, tex: Textures,
+) -> np.ndarray:
+    """Colours (G, 3) of G ground pixels: their ``material``, ground point (``x``, ``y``), horizontal
+    ``depth`` and, for water, the sky colour it mirrors (``reflection`` (G, 3))."""
+    base = GROUND_BASE[material]
+    near = np.clip(1.0 - depth / 35.0, 0.0, 1.0)  # fine texture fades out where it would alias
+    fine = sample(tex.fine, x, y, 0.09) - 0.5
+    coarse = sample(tex.coarse, x, y, 1.6) - 0.5
+    m = 1.0 + GROUND_TEXTURE[material] * fine * near * 2.0 + GROUND_PATCH[material] * coarse * 1.6
+    colour = base * m[:, None]
+    # Sidewalk slabs: joints every 1.5 m along the world axes.
+    slab = material == g.SIDEWALK
+    if np.any(slab):
+        jx, jy = np.mod(x[slab], 1.5), np.mod(y[slab], 1.5)
+        joint = ((jx < 0.05) | (jy < 0.05)) & (depth[slab] < 15.0)
+        colour[np.flatnonzero(slab)[joint]] *= 0.78
+    water = material == g.WATER
+    if np.any(water):
+        ripple = sample(tex.fine, x[water] * 0.5, y[water] * 2.0, 0.2)
+        colour[water] = colour[water] * 0.8 + reflection[water] * (0.30 + 0.15 * ripple[:, None])
+    up = cond.ambient + cond.direct * max(cond.sun_vector()[2], 0.0)
+    light = np.full(material.shape[0], up, np.float32)
+    light[water] = 0.9  # a mirror is lit by what it mirrors
+    return colour * (light * cond.sun_colour.mean())[:, None] * (0.92 + 0.08 * cond.sun_colour[None, :])
