@@ -21,6 +21,7 @@ import math
 import multiprocessing
 import os
 import platform
+import resource
 import time
 from datetime import date
 from pathlib import Path
@@ -144,20 +145,28 @@ def _render_rows(rows: np.ndarray) -> int:
     return sum(len(_RENDERER.render_png((loc.xy[g, 0], loc.xy[g, 1]), loc.heading[g])) for g in rows.tolist())
 
 
-def time_tiles(world: World, processes: int, png_compression: int) -> tuple[float, int]:
-    """Seconds to render every location's PNG with ``processes`` workers, and the PNG bytes in all."""
+def _cpu_seconds() -> float:
+    """CPU time of this process and its finished children (a shared machine's steal does not count)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def time_tiles(world: World, processes: int, png_compression: int) -> tuple[float, float, int]:
+    """Wall seconds and CPU seconds to render every location's PNG with ``processes`` workers, and the PNG bytes."""
     global _WORLD
     _WORLD = world
     rows = np.arange(len(world.locations))
     chunks = np.array_split(rows, max(1, len(rows) // 64))
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), _cpu_seconds()
     if processes == 1:
         _init_worker(png_compression)
         total = sum(_render_rows(c) for c in chunks)
     else:
         with multiprocessing.get_context("fork").Pool(processes, _init_worker, (png_compression,)) as pool:
             total = sum(pool.imap_unordered(_render_rows, chunks))
-    return time.perf_counter() - start, total
+            pool.close()
+            pool.join()  # reaped, so their CPU time is counted
+    return time.perf_counter() - start, _cpu_seconds() - cpu, total
 
 
 def figure(world: World, xyz: np.ndarray, labels: np.ndarray, path: Path) -> None:
@@ -214,10 +223,10 @@ def main() -> None:
 
     print("\ncity cloud (sample_city_cloud):")
     for density in (0.1, 0.2):
-        t = time.perf_counter()
+        t, cpu = time.perf_counter(), _cpu_seconds()
         xyz, labels = sample_city_cloud(world, density=density, progress=False)
-        s = time.perf_counter() - t
-        print(f"  density {density}: {len(xyz):,} points in {s:.2f} s = {len(xyz) / s:,.0f} points/s")
+        s, cpu = time.perf_counter() - t, _cpu_seconds() - cpu
+        print(f"  density {density}: {len(xyz):,} points in {s:.2f} s ({cpu:.2f} CPU-s) = {len(xyz) / s:,.0f} points/s")
         if density == 0.1:
             cloud = (xyz, labels)
 
@@ -227,10 +236,10 @@ def main() -> None:
         for p in args.processes:
             if p > 1 and level != default_level:
                 continue
-            s, nbytes = time_tiles(world, p, level)
+            s, cpu, nbytes = time_tiles(world, p, level)
             print(
-                f"  {p} process(es), zlib level {level}: {n} tiles in {s:.2f} s = {n / s:,.0f} tiles/s, "
-                f"{nbytes / n / 1024:.1f} KiB/tile"
+                f"  {p} process(es), zlib level {level}: {n} tiles in {s:.2f} s = {n / s:,.0f} tiles/s "
+                f"({cpu / n * 1e3:.2f} CPU-ms/tile), {nbytes / n / 1024:.1f} KiB/tile"
             )
     if args.figure is not None:
         figure(world, *cloud, args.figure)
