@@ -153,3 +153,20 @@ def test_empty_world_and_bad_density(make_world):
     for bad in (0.0, -0.1, float("nan")):
         with pytest.raises(ValueError, match="density"):
             sample_city_cloud([], density=bad, progress=False)
+
+
+def test_chunked_sampling_keeps_every_point_on_its_triangle(monkeypatch):
+    import geoloc.maps.point_cloud as pc
+
+    rng = np.random.default_rng(5)
+    corners = rng.uniform(0, 1, (40, 3, 2)) + np.arange(40)[:, None, None] * 2.0  # disjoint unit-ish triangles
+    tri = np.concatenate([corners, np.zeros((40, 3, 1))], axis=2)
+    whole = pc.sample_triangles(tri, 300.0, np.random.default_rng(9))
+    monkeypatch.setattr(pc, "CHUNK_POINTS", 7)
+    chunked = pc.sample_triangles(tri, 300.0, np.random.default_rng(9))
+    assert chunked.shape == whole.shape  # the counts are drawn before the chunks
+    polys = shapely.polygons(corners).tolist()
+    owner = np.floor(chunked[:, 0] / 2.0).astype(int)  # a triangle never leaves its 2 m slot in x
+    assert np.all(shapely.contains_xy(shapely.buffer(np.array(polys)[owner], 1e-9), chunked[:, 0], chunked[:, 1]))
+    counts = np.bincount(owner, minlength=40)
+    np.testing.assert_array_equal(counts, np.bincount(np.floor(whole[:, 0] / 2.0).astype(int), minlength=40))
