@@ -1,0 +1,15 @@
+# Pixel-to-point fusion (2to3), the paper's model: the tile feature map sampled at each projected point,
+# refined, concatenated with the per-point features, fused, max-pooled. Needs an encoder that keeps
+# every point (pointnet, dgcnn).
+defaults:
+  - _base
+  - point_encoder: dgcnn
+  - _self_
+
+name: pixel_to_point
+fusion: pixel_to_point
+# x4 bilinear upsampling of the tile feature map before fusion (the paper's starred rows): 7x7 -> 28x28.
+upsample: true
+semantic_labels: false
+# Ground extent of the tile in metres: the projection maps [-extent/2, extent/2 - 1] onto the map.
+tile_extent_m: 152

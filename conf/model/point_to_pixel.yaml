@@ -1,0 +1,15 @@
+# Point-to-pixel fusion (3to2): per-point features interpolated onto the tile feature map
+# (fusion-aware interpolation), fused with it, SAFA. Needs an encoder that keeps every point
+# (pointnet, dgcnn).
+defaults:
+  - _base
+  - point_encoder: dgcnn
+  - _self_
+
+name: point_to_pixel
+fusion: point_to_pixel
+# x4 bilinear upsampling of the tile feature map before fusion (the paper's starred rows): 7x7 -> 28x28.
+upsample: true
+semantic_labels: false
+# Ground extent of the tile in metres: the projection maps [-extent/2, extent/2 - 1] onto the map.
+tile_extent_m: 152

@@ -1,0 +1,133 @@
+"""Pretrained weights for the image backbones: none, torchvision's ImageNet weights, or a local file.
+
+- ``None``: random weights, said once per branch and architecture.
+- ``"imagenet"``: torchvision's IMAGENET1K_V1 weights through torchvision's own mechanism (downloaded
+  into and read from the torch hub cache, ``$TORCH_HOME/hub/checkpoints``). When the file is not cached
+  and the download host cannot be reached, an InputError names the file to put there; nothing waits on a
+  network that is not there.
+- a path: a checkpoint as its authors publish it, e.g. torchvision's ``resnet18-f37072fd.pth`` or the
+  Places365 ``resnet50_places365.pth.tar`` (a ``state_dict`` wrapper around ``module.``-prefixed keys).
+  ``fc`` weights and the dropped block of layer4 are ignored; a missing or mismatched key is an error
+  that names it.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+from pathlib import Path
+from urllib.parse import urlparse
+
+import torch
+from torch import nn
+
+from geoloc.errors import InputError
+
+log = logging.getLogger(__name__)
+
+IMAGENET = "imagenet"
+NETWORK_TIMEOUT_S = 3.0
+# Wrappers seen around published state dicts (Places365, Lightning, plain training scripts).
+WRAPPER_KEYS = ("state_dict", "model_state_dict", "model")
+_said_random: set[tuple[str, str]] = set()
+
+
+def imagenet_cache_path(arch: str) -> tuple[str, Path]:
+    """(url, cache file) of torchvision's IMAGENET1K_V1 weights for ``arch``."""
+    import torchvision
+
+    weights = torchvision.models.get_model_weights(arch).IMAGENET1K_V1
+    return weights.url, Path(torch.hub.get_dir()) / "checkpoints" / os.path.basename(urlparse(weights.url).path)
+
+
+def _reachable(url: str) -> bool:
+    host = urlparse(url).hostname or ""
+    try:
+        with socket.create_connection((host, 443), timeout=NETWORK_TIMEOUT_S):
+            return True
+    except OSError:
+        return False
+
+
+def imagenet_state_dict(arch: str) -> dict[str, torch.Tensor]:
+    """torchvision's ImageNet weights of ``arch``, from the hub cache or downloaded into it."""
+    import torchvision
+
+    url, path = imagenet_cache_path(arch)
+    if not path.is_file() and not _reachable(url):
+        raise InputError(
+            f"pretrained: imagenet needs {url}, which is not in the torch hub cache and cannot be downloaded "
+            f"here; put the file at {path} (or set TORCH_HOME) and run again"
+        )
+    weights = torchvision.models.get_model_weights(arch).IMAGENET1K_V1
+    return weights.get_state_dict(progress=True)
+
+
+def read_checkpoint(path: str | os.PathLike) -> dict[str, torch.Tensor]:
+    """A state dict from a checkpoint file: wrappers unwrapped, ``module.`` prefixes removed."""
+    path = Path(path).expanduser()
+    if not path.is_file():
+        raise InputError(f"pretrained checkpoint {path} does not exist (give null, 'imagenet' or a file)")
+    try:
+        obj = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # a pickle of arbitrary objects, a truncated file, not a torch file
+        raise InputError(f"pretrained checkpoint {path} cannot be read as tensors: {err}") from err
+    for key in WRAPPER_KEYS:
+        if isinstance(obj, dict) and isinstance(obj.get(key), dict):
+            obj = obj[key]
+            break
+    if not isinstance(obj, dict) or not all(torch.is_tensor(v) for v in obj.values()):
+        raise InputError(f"pretrained checkpoint {path} holds no state dict of tensors")
+    out = {}
+    for key, value in obj.items():
+        while key.startswith("module."):
+            key = key[len("module.") :]
+        out[key] = value
+    return out
+
+
+def load_state_dict_by_name(
+    module: nn.Module, state: dict[str, torch.Tensor], source: str, ignore_prefixes: tuple[str, ...] = ()
+) -> None:
+    """Copy ``state`` into ``module``; every key of the module must come from ``state`` except the new
+    ``layer5`` and BN counters, and every shape must match. Errors name the keys and the ``source``."""
+    own = module.state_dict()
+    state = {k: v for k, v in state.items() if not k.startswith(ignore_prefixes)}
+    optional = ("layer5.",)
+    # layer5 is new and old checkpoints (Places365) predate BN's num_batches_tracked counter.
+    missing = [
+        k for k in own if k not in state and not k.startswith(optional) and not k.endswith("num_batches_tracked")
+    ]
+    mismatched = [
+        f"{k} {tuple(state[k].shape)} != {tuple(v.shape)}"
+        for k, v in own.items()
+        if k in state and state[k].shape != v.shape
+    ]
+    if missing or mismatched:
+        parts = []
+        if missing:
+            parts.append(f"missing {len(missing)} key(s): {', '.join(missing[:8])}{' ...' if len(missing) > 8 else ''}")
+        if mismatched:
+            parts.append(f"mismatched shapes: {', '.join(mismatched[:8])}{' ...' if len(mismatched) > 8 else ''}")
+        raise InputError(f"pretrained weights {source} do not fit: {'; '.join(parts)}")
+    unexpected = [k for k in state if k not in own]
+    if unexpected:
+        log.warning("pretrained weights %s: %d key(s) not used, e.g. %s", source, len(unexpected), unexpected[:4])
+    module.load_state_dict({k: v for k, v in state.items() if k in own}, strict=False)
+
+
+def load_pretrained(module: nn.Module, pretrained: str | None, arch: str, branch: str) -> None:
+    """Initialise a backbone from ``pretrained`` (None, 'imagenet' or a path); see the module docstring."""
+    ignore = getattr(module, "dropped_prefixes", ("fc.",))
+    if pretrained is None or str(pretrained).lower() in ("", "none", "null"):
+        if (branch, arch) not in _said_random:
+            _said_random.add((branch, arch))
+            log.info("%s backbone %s starts from random weights (pretrained: null)", branch, arch)
+        return
+    if str(pretrained).lower() == IMAGENET:
+        state, source = imagenet_state_dict(arch), f"imagenet ({arch})"
+    else:
+        state, source = read_checkpoint(pretrained), str(pretrained)
+    load_state_dict_by_name(module, state, source, ignore_prefixes=ignore)
+    log.info("%s backbone %s loaded from %s", branch, arch, source)

@@ -1,0 +1,152 @@
+"""GeolocModel composed from conf/model: every variant's outputs, gradients, and the refused combinations."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from hydra.errors import ConfigCompositionException, InstantiationException
+from hydra.utils import instantiate
+
+from geoloc.errors import InputError
+from geoloc.models.backbones import ResNetBackbone, feature_size
+from geoloc.models.geoloc_model import GeolocModel, build_model
+
+from .conftest import SMALL, SMALL_POINTS
+
+TWO_D = ["es", "es_pol", "safa", "safa_pol"]
+
+
+def small_model(cfg_factory, *overrides: str, points: bool = True) -> GeolocModel:
+    cfg = cfg_factory("summary", [*overrides, *SMALL, *(SMALL_POINTS if points else [])])
+    return build_model(cfg.model)
+
+
+def embed(model: GeolocModel, batch: dict, labels: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+    pano = model.embed_panorama(batch["panorama"])
+    if not model.uses_points:
+        return pano, model.embed_map(batch["tile"])
+    return pano, model.embed_map(batch["tile"], batch["points"], batch["labels"] if labels else None, batch["xyz"])
+
+
+def assert_embeddings(model, pano, tile, dim=32):
+    assert isinstance(model, GeolocModel) and model.embedding_dim == dim
+    for out in (pano, tile):
+        assert out.shape == (2, dim)
+        assert torch.allclose(out.norm(dim=1), torch.ones(2), atol=1e-5)
+
+
+@pytest.mark.parametrize("name", TWO_D)
+def test_two_d_models_embed_both_branches(cfg_factory, small_batch, name):
+    model = small_model(cfg_factory, f"model={name}", points=False).eval()
+    assert not model.uses_points
+    with torch.no_grad():
+        assert_embeddings(model, *embed(model, small_batch))
+    assert model.branch_parameters()["point"] == model.branch_parameters()["fusion"] == 0
+
+
+@pytest.mark.parametrize(
+    ("name", "encoder", "extra"),
+    [
+        ("concat", "pointnet", []),
+        ("concat", "pointnet2", ["model.semantic_labels=true"]),
+        ("add", "dgcnn", ["model.safa_heads=2"]),
+        ("add", "point_transformer", ["model.safa_heads=2", "model.point_encoder.d_model=16"]),
+        ("point_to_pixel", "pointnet", []),
+        ("point_to_pixel", "dgcnn", ["model.upsample=false", "model.semantic_labels=true"]),
+        ("pixel_to_point", "pointnet", ["model.upsample=false"]),
+        ("pixel_to_point", "dgcnn", ["model.semantic_labels=true"]),
+    ],
+)
+def test_multimodal_models_embed_both_branches(cfg_factory, small_batch, name, encoder, extra):
+    model = small_model(cfg_factory, f"model={name}", f"model/point_encoder={encoder}", *extra).eval()
+    assert model.uses_points
+    with torch.no_grad():
+        assert_embeddings(model, *embed(model, small_batch, labels="model.semantic_labels=true" in extra))
+
+
+def test_gradients_reach_every_branch(cfg_factory, small_batch):
+    model = small_model(cfg_factory, "model=pixel_to_point", "model.semantic_labels=true").train()
+    pano, tile = embed(model, small_batch, labels=True)
+    (pano @ tile.T).diagonal().sum().backward()
+    for branch in ("panorama", "tile", "point", "fusion"):
+        grads = [p.grad for p in getattr(model, branch).parameters()]
+        assert all(g is not None and torch.isfinite(g).all() for g in grads), branch
+        assert sum(float(g.abs().sum()) for g in grads) > 0, branch
+    assert model.point.label_code.proj.weight.grad.abs().sum() > 0
+
+
+def test_point_to_pixel_gradients_reach_the_points(cfg_factory, small_batch):
+    model = small_model(cfg_factory, "model=point_to_pixel", "model/point_encoder=pointnet").train()
+    pano, tile = embed(model, small_batch)
+    (pano * tile).sum().backward()
+    for branch in ("panorama", "tile", "point", "fusion"):
+        assert all(p.grad is not None for p in getattr(model, branch).parameters()), branch
+
+
+def test_feature_map_sizes_follow_the_input_size():
+    assert [feature_size(n) for n in (448, 224, 112, 64)] == [14, 7, 4, 2]
+    backbone = ResNetBackbone("resnet18", 8).eval()
+    with torch.no_grad():
+        out = backbone(torch.zeros(1, 3, 112, 224))
+    assert out.shape == (1, 8, 4, 7) and backbone.output_size((112, 224)) == (4, 7)
+
+
+def test_cpu_size_variant_is_config_only(cfg_factory):
+    cfg = cfg_factory("summary", ["model=safa_pol", "model.panorama_backbone.arch=resnet34", "model.width=64",
+                                  "model.embedding_dim=100", "model.panorama_size=[112,224]", "model.tile_size=112"])
+    with torch.device("meta"):
+        model = build_model(cfg.model)
+    # 112 x 224 -> 4 x 7 positions; the polar strip of a 112 tile is 112 x 224 -> 4 x 7 as well
+    assert model.panorama.aggregator.positions == 28 and model.tile.aggregator.positions == 28
+    assert model.panorama.projection.out_features == 100  # 64 x 8 = 512 != 100: a Linear follows SAFA
+
+
+def test_plain_instantiate_returns_the_model(cfg_factory):
+    cfg = cfg_factory("summary", ["model=safa", *SMALL])
+    with torch.device("meta"):
+        assert isinstance(instantiate(cfg.model), GeolocModel)
+
+
+def test_wrong_input_sizes_name_the_config_key(cfg_factory, small_batch):
+    model = small_model(cfg_factory, "model=safa", points=False).eval()
+    with pytest.raises(InputError, match="model.panorama_size"):
+        model.embed_panorama(torch.zeros(1, 3, 32, 64))
+    with pytest.raises(InputError, match="model.tile_size"):
+        model.embed_map(torch.zeros(1, 3, 32, 32))
+
+
+def test_point_models_require_points_and_xyz(cfg_factory, small_batch):
+    model = small_model(cfg_factory, "model=pixel_to_point", "model/point_encoder=pointnet").eval()
+    with pytest.raises(InputError, match="'points'"):
+        model.embed_map(small_batch["tile"])
+    with pytest.raises(InputError, match="'xyz'"):
+        model.embed_map(small_batch["tile"], small_batch["points"])
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["model=pixel_to_point", "model/point_encoder=pointnet2"], "model/point_encoder=pointnet2 downsamples"),
+        (["model=point_to_pixel", "model/point_encoder=point_transformer"], "point_transformer downsamples"),
+        (["model=es", "model/point_encoder=dgcnn"], "model=es is 2-D only"),
+        (["model=safa_pol", "model/point_encoder=pointnet"], "model=safa_pol is 2-D only"),
+        (["model=pixel_to_point", "~model/point_encoder"], "choose model/point_encoder"),
+        (["model=add", "model.point_encoder.embedding_channels=1024"], "model.safa_heads"),
+        (["model=concat", "+model.upsample=true"], "model.upsample applies"),
+        (["model=safa", "+model.semantic_labels=true"], "model.semantic_labels needs the point branch"),
+        (["model=pixel_to_point", "+model.polar=true"], "model.polar belongs to the 2-D models"),
+        (["model=safa", "model.panorama_backbone.arch=resnet101"], "model.panorama_backbone.arch"),
+    ],
+)
+def test_meaningless_combinations_fail_with_the_keys(cfg_factory, overrides, message):
+    cfg = cfg_factory("summary", overrides)
+    with torch.device("meta"), pytest.raises(InputError, match=message):
+        build_model(cfg.model)
+    with torch.device("meta"), pytest.raises(InstantiationException, match=message):
+        instantiate(cfg.model)  # the same error through Hydra, wrapped
+
+
+@pytest.mark.parametrize("override", ["model.upsample=true", "model.semantic_labels=true"])
+def test_keys_a_two_d_model_lacks_fail_at_composition(cfg_factory, override):
+    with pytest.raises(ConfigCompositionException, match=override.split("=")[0].split(".")[-1]):
+        cfg_factory("summary", ["model=es", override])
