@@ -120,6 +120,9 @@ class GeolocDataset(Dataset):
         self.seed = int(seed)
 
         self.split = read_area_split(self.layout, area)
+        # fixed-width strings, not Python objects: forked workers then never touch (and copy) their pages
+        self.split.pano_id = self.split.pano_id.astype(str)
+        self.split.city = self.split.city.astype(str)
         self.cities = sorted(set(self.split.city.tolist()))
         if verify_nodes:
             self._verify_nodes()
@@ -134,7 +137,9 @@ class GeolocDataset(Dataset):
         )
 
         self.clouds: dict[str, CityCloud] = {}
-        self.crop_paths: list[Path | None] = [None] * len(self.split)
+        # per row, which of ``crop_dirs`` holds its published crop file (-1: none, use the grid index)
+        self.crop_dirs: list[Path] = []
+        self.crop_dir_index = np.full(len(self.split), -1, np.int8)
         if "points" in self.modalities:
             shared = clouds if clouds is not None else {}
             for city in self.cities:
@@ -142,7 +147,7 @@ class GeolocDataset(Dataset):
                     shared[city] = CityCloud(self.layout, city, cache_dir=cache_dir, cell_m=cell_m)
                 self.clouds[city] = shared[city]
                 _ = self.clouds[city].xyz  # fail now, naming the file, if the cloud is missing or malformed
-            self.crop_paths = self._find_crop_files(crop_files)
+            self._find_crop_files(crop_files)
         self.short_crops = 0
         self._rng: np.random.Generator | None = None
         self._rng_pid = -1
@@ -168,8 +173,8 @@ class GeolocDataset(Dataset):
                 r = int(rows[wrong[0]])
                 raise DatasetFormatError(
                     f"{self.layout.area_set_csv(self.area)}:{r + 1}: global index {int(self.split.global_index[r])} is "
-                    f"{nodes.pano_id[self.split.global_index[r]]!r} in {path}, "
-                    f"but the split says {self.split.pano_id[r]!r}"
+                    f"{str(nodes.pano_id[self.split.global_index[r]])!r} in {path}, "
+                    f"but the split says {str(self.split.pano_id[r])!r}"
                 )
 
     def _check_folders(self) -> None:
@@ -179,39 +184,41 @@ class GeolocDataset(Dataset):
             if "tile" in self.modalities and not self.layout.tile_dir(city).is_dir():
                 raise DatasetFormatError(f"{self.layout.tile_dir(city)}: tile folder not found")
 
-    def _find_crop_files(self, mode: str) -> list[Path | None]:
-        """Per row, the published crop file to use, or None for the grid index."""
-        paths: list[Path | None] = [None] * len(self.split)
+    def _find_crop_files(self, mode: str) -> None:
+        """Find, per row, the published crop file to use (``crop_dir_index``), or none for the grid index."""
         if mode == "never":
-            return paths
-        dirs = crop_file_dirs(self.layout, self.area)
+            return
+        self.crop_dirs = crop_file_dirs(self.layout, self.area)
         # one listing per folder instead of a stat per location (98k in the training area)
-        listed = [set(os.listdir(d)) for d in dirs]
+        listed = [set(os.listdir(d)) for d in self.crop_dirs]
         for i, pano_id in enumerate(self.split.pano_id.tolist()):
             name = f"{pano_id}.npy"
-            for folder, names in zip(dirs, listed, strict=True):
+            for k, names in enumerate(listed):
                 if name in names:
-                    paths[i] = folder / name
+                    self.crop_dir_index[i] = k
                     break
-        missing = sum(p is None for p in paths)
+        missing = int((self.crop_dir_index < 0).sum())
         if mode == "require" and missing:
-            first = next(i for i, p in enumerate(paths) if p is None)
-            tried = ", ".join(str(d) for d in dirs) or f"{self.layout.crop_index_dir(self.area)} (absent)"
+            first = int(np.flatnonzero(self.crop_dir_index < 0)[0])
+            tried = ", ".join(str(d) for d in self.crop_dirs) or f"{self.layout.crop_index_dir(self.area)} (absent)"
             raise DatasetFormatError(
                 f"{missing} locations of area {self.area!r} have no crop file, e.g. {self.split.pano_id[first]}.npy "
                 f"(looked in {tried})"
             )
-        if missing < len(paths):
-            log.info("area %s: %d of %d locations use published crop files", self.area, len(paths) - missing,
-                     len(paths))
-        return paths
+        if missing < len(self.split):
+            log.info("area %s: %d of %d locations use published crop files", self.area, len(self.split) - missing,
+                     len(self.split))
+
+    def crop_path(self, i: int) -> Path | None:
+        """The published crop file of row ``i``, or None where the grid index is used."""
+        k = int(self.crop_dir_index[i])
+        return None if k < 0 else self.crop_dirs[k] / f"{self.split.pano_id[i]}.npy"
 
     def prepare(self) -> None:
         """Build the cloud caches the samples will need (labels, and the grid where crop files are missing)."""
         for city, cloud in self.clouds.items():
             _ = cloud.labels
-            rows = self.split.city == city
-            if any(p is None for p, r in zip(self.crop_paths, rows, strict=True) if r):
+            if np.any(self.crop_dir_index[self.split.city == city] < 0):
                 _ = cloud.grid
 
     # -- randomness ---------------------------------------------------------------------------------
@@ -275,7 +282,7 @@ class GeolocDataset(Dataset):
         city = self.split.city[i]
         cloud = self.clouds[city]
         center = np.array([self.split.x[i], 0.0, self.split.minus_y[i]])
-        crop_path = self.crop_paths[i]
+        crop_path = self.crop_path(i)
         if crop_path is not None:
             candidates = read_crop_file(crop_path, len(cloud))
         else:

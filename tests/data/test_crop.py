@@ -97,8 +97,8 @@ def test_dataset_crop_equals_brute_force_over_the_city(tiny_dataset, crop_files)
 def test_published_crop_files_are_used_where_present(tiny_dataset):
     ds = _dataset(tiny_dataset)
     layout = DatasetLayout(tiny_dataset)
-    assert ds.crop_paths[:3] == [layout.crop_index("tinyarea", p) for p in ("locA", "locB", "locC")]
-    assert ds.crop_paths[3:] == [None, None]  # D and E: the grid index
+    assert [ds.crop_path(i) for i in range(3)] == [layout.crop_index("tinyarea", p) for p in ("locA", "locB", "locC")]
+    assert [ds.crop_path(3), ds.crop_path(4)] == [None, None]  # D and E: the grid index
     # a crop file that holds fewer points than the square proves it is what the crop reads
     np.save(layout.crop_index("tinyarea", "locA"), np.arange(10200, 10206, dtype=np.int64))
     got, labels = _dataset(tiny_dataset).crop(0)
@@ -113,7 +113,8 @@ def test_combined_area_finds_crop_files_in_each_part_folder(tiny_dataset):
     assert dirs == [tiny_dataset / "partA_idx", tiny_dataset / "partB_idx"]
     assert find_crop_file(dirs, "locH") == tiny_dataset / "partB_idx" / "locH.npy"
     ds = _dataset(tiny_dataset, area="partA_partB", crop_files="require")
-    assert ds.crop_paths == [tiny_dataset / "partA_idx" / "locG.npy", tiny_dataset / "partB_idx" / "locH.npy"]
+    assert [ds.crop_path(0), ds.crop_path(1)] == [tiny_dataset / "partA_idx" / "locG.npy",
+                                                  tiny_dataset / "partB_idx" / "locH.npy"]
 
 
 def test_required_crop_files_missing_is_an_error(tiny_dataset):

@@ -228,8 +228,8 @@ def test_published_crop_file_is_found_and_read(published_examples, tmp_path):
     np.save(root / "manhattan" / "manhattanU.npy", np.zeros((1000, 3), np.float32))
     (root / "manhattan" / "manhattanU.csv").write_text("4.0\n" * 1000)
     ds = GeolocDataset(root, "unionsquare5kU", train=False, modalities=["points"])
-    assert ds.crop_paths[1] == root / "unionsquare5kU_idx" / "_dlEF8O77LTsFm2G9m7EiA.npy"
-    assert sum(p is not None for p in ds.crop_paths) == 1
+    assert ds.crop_path(1) == root / "unionsquare5kU_idx" / "_dlEF8O77LTsFm2G9m7EiA.npy"
+    assert int((ds.crop_dir_index >= 0).sum()) == 1
     with pytest.raises(DatasetFormatError, match=r"_dlEF8O77LTsFm2G9m7EiA.npy: indices \d+..\d+ outside a city cloud "
                                                  r"of 1000 points"):
         ds[1]
