@@ -12,6 +12,11 @@ torch's (base seed + worker id), so ``seed_everything(workers=True)`` reproduces
 ranks draw different augmentations. Workers persist across epochs; memory is pinned when a GPU is
 present. The city caches (binary labels, grid index) are built once in ``prepare_data`` on the
 main process, so workers and ranks only memory-map them.
+
+Training batches come from ``geoloc.training.samplers.resumable_loader``: the order of epoch e is
+drawn from ``SeedSequence([seed, e])`` and each training sample reseeds the Dataset from
+``SeedSequence([seed, e, index])``, so augmentations do not depend on the worker that loads them
+and a run resumed from a checkpoint (even mid-epoch) sees exactly the batches it would have seen.
 """
 
 from __future__ import annotations
@@ -67,7 +72,7 @@ class GeolocDataModule(L.LightningDataModule):
 
     def __init__(
         self,
-        root: str,
+        root: str | None,
         train_areas: str | Sequence[str] | None = None,
         val_areas: str | Sequence[str] | None = None,
         test_areas: str | Sequence[str] | None = None,
@@ -95,6 +100,9 @@ class GeolocDataModule(L.LightningDataModule):
     ) -> None:
         super().__init__()
         self.save_hyperparameters(logger=False)
+        if root is None or str(root) in ("", "???"):
+            raise InputError("data.root is not set: the dataset folder (data=published data.root=<datasets folder>, "
+                             "or data=generated dataset_dir=<folder>)")
         self.root = Path(root).expanduser()
         self.layout = DatasetLayout(self.root, release=release)
         manifest = self._manifest()
@@ -226,7 +234,20 @@ class GeolocDataModule(L.LightningDataModule):
         self._require(self.train_areas, "train_areas")
         datasets = [self.dataset(a, True) for a in self.train_areas]
         dataset = datasets[0] if len(datasets) == 1 else _Concat(datasets)
-        return self._loader(dataset, train=True)
+        # Order and augmentations drawn from (seed, epoch, index), and a position kept in checkpoints,
+        # so that a run resumed with ckpt_path=last continues exactly (geoloc.training.samplers).
+        from geoloc.training.samplers import resumable_loader
+
+        return resumable_loader(
+            dataset,
+            batch_size=self.batch_size,
+            seed=self.dataset_kwargs["seed"],
+            drop_last=self.drop_last,
+            num_workers=self.num_workers,
+            pin_memory=self.pin_memory,
+            persistent_workers=self.persistent_workers,
+            worker_init_fn=functools.partial(seed_worker, rank=self._rank()),
+        )
 
     def val_dataloader(self) -> DataLoader | list[DataLoader]:
         return self._eval_loaders(self.val_areas, "val_areas")

@@ -68,8 +68,9 @@ def test_crop_follows_the_tile_extent_of_the_manifest(tiny_dataset):
 
 def _first_batches(root, seed):
     L.seed_everything(seed, workers=True)
+    # training draws come from data.seed (geoloc.training.samplers), which geoloc-train sets to the run's seed
     dm = GeolocDataModule(str(root), modalities=["points"], sampling={"num_points": 64}, batch_size=1,
-                          num_workers=2, persistent_workers=False)
+                          num_workers=2, persistent_workers=False, seed=seed)
     dm.prepare_data()
     return [b["points"] for b in dm.train_dataloader()]
 
