@@ -95,9 +95,7 @@ class WorldConfig:
         _check(self.areas in AREA_MODES, "areas", self.areas, f"must be one of {AREA_MODES}")
         names = list(self.test_areas)
         _check(len(names) >= 1 and len(set(names)) == len(names), "test_areas", names, "need distinct names")
-        _check(
-            not {"train", "val"} & set(names), "test_areas", names, "'train' and 'val' name the other splits"
-        )
+        _check(not {"train", "val"} & set(names), "test_areas", names, "'train' and 'val' name the other splits")
         _check(self.test_locations >= 1, "test_locations", self.test_locations, "must be >= 1")
         _check(self.val_locations >= 1, "val_locations", self.val_locations, "must be >= 1")
         _check(
@@ -153,15 +151,34 @@ class SyntheticCityConfig:
         _check(0 <= self.irregular_jitter <= 0.35, "irregular_jitter", self.irregular_jitter, "must lie in [0, 0.35]")
         _check(8 <= self.lot_frontage_m <= 60, "lot_frontage_m", self.lot_frontage_m, "must lie in [8, 60] m")
         _check(10 <= self.lot_depth_m <= 80, "lot_depth_m", self.lot_depth_m, "must lie in [10, 80] m")
-        for key in ("midrise_share", "tower_share", "untagged_height_share", "levels_only_share",
-                    "building_part_share", "park_share", "parking_share"):
+        for key in (
+            "midrise_share",
+            "tower_share",
+            "untagged_height_share",
+            "levels_only_share",
+            "building_part_share",
+            "park_share",
+            "parking_share",
+        ):
             _check(0 <= getattr(self, key) <= 1, key, getattr(self, key), "must lie in [0, 1]")
-        _check(self.midrise_share + self.tower_share <= 1, "tower_share", self.tower_share,
-               "midrise_share + tower_share must be <= 1")
-        _check(self.untagged_height_share + self.levels_only_share <= 1, "levels_only_share",
-               self.levels_only_share, "untagged_height_share + levels_only_share must be <= 1")
-        _check(self.park_share + self.parking_share <= 0.5, "park_share", self.park_share,
-               "park_share + parking_share must be <= 0.5")
+        _check(
+            self.midrise_share + self.tower_share <= 1,
+            "tower_share",
+            self.tower_share,
+            "midrise_share + tower_share must be <= 1",
+        )
+        _check(
+            self.untagged_height_share + self.levels_only_share <= 1,
+            "levels_only_share",
+            self.levels_only_share,
+            "untagged_height_share + levels_only_share must be <= 1",
+        )
+        _check(
+            self.park_share + self.parking_share <= 0.5,
+            "park_share",
+            self.park_share,
+            "park_share + parking_share must be <= 0.5",
+        )
         _check(20 <= self.water_width_m <= 1000, "water_width_m", self.water_width_m, "must lie in [20, 1000] m")
         _check(0 <= self.district_gap_m <= 200, "district_gap_m", self.district_gap_m, "must lie in [0, 200] m")
 

@@ -87,9 +87,7 @@ class Heights:
     source: str  # "height", "levels" or "default"
 
 
-def building_heights(
-    tags: Mapping[str, str], osm_id: str, rules: HeightRules, warn: Callable[[str], None]
-) -> Heights:
+def building_heights(tags: Mapping[str, str], osm_id: str, rules: HeightRules, warn: Callable[[str], None]) -> Heights:
     """Heights of one building or building part; ``warn`` receives a message per bad value."""
     lh = rules.level_height_m
     height: float | None = None

@@ -403,6 +403,7 @@ def read_osm(path: Path, heights: HeightRules) -> OsmExtract:
 
     proj = _Projector()
     line_ix = [proj.add(coords) for (_, _, _, _, coords) in raw.lines]
+
     def add_rings(rings: list) -> list[tuple[int, list[int]]]:
         return [(proj.add(outer), [proj.add(inner) for inner in inners]) for outer, inners in rings]
 

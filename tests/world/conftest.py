@@ -15,8 +15,14 @@ from geoloc.world.world import World
 
 DISTRICTS = {"areas": "districts", "test_areas": ["test_grid", "test_irregular", "test_riverside"]}
 # a small city: every category, quick to build; targets small enough for its districts
-SMALL = {"extent_m": 800.0, **DISTRICTS, "test_locations": 60, "val_locations": 60,
-         "routes_per_area": 40, "route_length": 15}
+SMALL = {
+    "extent_m": 800.0,
+    **DISTRICTS,
+    "test_locations": 60,
+    "val_locations": 60,
+    "routes_per_area": 40,
+    "route_length": 15,
+}
 
 
 @dataclass
@@ -30,7 +36,9 @@ def osm_xml(body: str, bounds: str | None = '<bounds minlat="0" minlon="0" maxla
     """An OSM XML document around ``body`` (nodes, ways, relations)."""
     return (
         '<?xml version="1.0" encoding="UTF-8"?>\n<osm version="0.6" generator="test">\n'
-        + (bounds + "\n" if bounds else "") + body + "\n</osm>\n"
+        + (bounds + "\n" if bounds else "")
+        + body
+        + "\n</osm>\n"
     )
 
 

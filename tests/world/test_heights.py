@@ -43,7 +43,8 @@ def test_levels():
     assert parse_levels("3;4") is None
 
 
-def _heights(tags, rules=HeightRules(), osm_id="way/7"):
+def _heights(tags, rules=None, osm_id="way/7"):
+    rules = rules or HeightRules()
     warnings: list[str] = []
     return building_heights(tags, osm_id, rules, warnings.append), warnings
 

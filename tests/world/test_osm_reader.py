@@ -47,18 +47,25 @@ def _read(path, unsorted: bool = False):
 
 
 def test_nodes_ways_and_a_multipolygon_with_a_hole(write_osm):
-    body = SQUARE + """
+    body = (
+        SQUARE
+        + """
 <node id="5" lat="0.0013" lon="0.0013"/>
 <node id="6" lat="0.0013" lon="0.0017"/>
 <node id="7" lat="0.0017" lon="0.0017"/>
 <node id="8" lat="0.0017" lon="0.0013"/>
-""" + ROAD_NODES + """
+"""
+        + ROAD_NODES
+        + """
 <way id="100"><nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/><nd ref="1"/></way>
 <way id="101"><nd ref="5"/><nd ref="6"/><nd ref="7"/><nd ref="8"/><nd ref="5"/></way>
-""" + ROAD_WAY + """
+"""
+        + ROAD_WAY
+        + """
 <relation id="300"><member type="way" ref="100" role="outer"/><member type="way" ref="101" role="inner"/>
 <tag k="type" v="multipolygon"/><tag k="building" v="yes"/><tag k="height" v="20 m"/></relation>
 """
+    )
     e = _read(write_osm(body))
     f = _features(e)
     assert set(f) == {"relation/300", "way/200"}
@@ -76,9 +83,14 @@ def test_nodes_ways_and_a_multipolygon_with_a_hole(write_osm):
 
 
 def test_compressed_and_pbf_files_read_the_same(write_osm, tmp_path):
-    body = SQUARE + ROAD_NODES + """
+    body = (
+        SQUARE
+        + ROAD_NODES
+        + """
 <way id="100"><nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/><nd ref="1"/><tag k="landuse" v="grass"/></way>
-""" + ROAD_WAY
+"""
+        + ROAD_WAY
+    )
     plain = write_osm(body)
     text = plain.read_bytes()
     (tmp_path / "x.osm.bz2").write_bytes(bz2.compress(text))
@@ -97,7 +109,9 @@ def test_compressed_and_pbf_files_read_the_same(write_osm, tmp_path):
 
 
 def test_building_outline_covered_by_parts_is_replaced(write_osm):
-    body = SQUARE + """
+    body = (
+        SQUARE
+        + """
 <node id="5" lat="0.0013" lon="0.0013"/>
 <node id="6" lat="0.0013" lon="0.0017"/>
 <node id="7" lat="0.0017" lon="0.0017"/>
@@ -108,7 +122,9 @@ def test_building_outline_covered_by_parts_is_replaced(write_osm):
 <tag k="height" v="10"/></way>
 <way id="102"><nd ref="5"/><nd ref="6"/><nd ref="7"/><nd ref="8"/><nd ref="5"/><tag k="building:part" v="yes"/>
 <tag k="height" v="50"/><tag k="min_height" v="10"/></way>
-""" + ROAD_WAY
+"""
+        + ROAD_WAY
+    )
     f = _features(_read(write_osm(body)))
     assert "way/100" not in f
     assert (f["way/101"].height, f["way/101"].min_height) == (10.0, 0.0)
@@ -116,15 +132,21 @@ def test_building_outline_covered_by_parts_is_replaced(write_osm):
 
 
 def test_an_outline_with_a_small_part_is_kept(write_osm):
-    body = SQUARE + """
+    body = (
+        SQUARE
+        + """
 <node id="5" lat="0.0013" lon="0.0013"/>
 <node id="6" lat="0.0013" lon="0.0017"/>
 <node id="7" lat="0.0017" lon="0.0017"/>
 <node id="8" lat="0.0017" lon="0.0013"/>
-""" + ROAD_NODES + """
+"""
+        + ROAD_NODES
+        + """
 <way id="100"><nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/><nd ref="1"/><tag k="building" v="yes"/></way>
 <way id="102"><nd ref="5"/><nd ref="6"/><nd ref="7"/><nd ref="8"/><nd ref="5"/><tag k="building:part" v="yes"/></way>
-""" + ROAD_WAY
+"""
+        + ROAD_WAY
+    )
     assert {"way/100", "way/102"} <= set(_features(_read(write_osm(body))))
 
 
@@ -200,7 +222,10 @@ def test_missing_and_misnamed_files(tmp_path):
 
 
 def test_ways_with_missing_nodes_keep_their_present_runs_or_are_skipped(write_osm):
-    body = SQUARE + ROAD_NODES + """
+    body = (
+        SQUARE
+        + ROAD_NODES
+        + """
 <node id="30" lat="0.007" lon="0.001"/>
 <node id="31" lat="0.007" lon="0.002"/>
 <node id="33" lat="0.007" lon="0.004"/>
@@ -208,7 +233,9 @@ def test_ways_with_missing_nodes_keep_their_present_runs_or_are_skipped(write_os
 <way id="12"><nd ref="1"/><nd ref="99"/><nd ref="3"/><nd ref="1"/><tag k="building" v="yes"/></way>
 <way id="13"><nd ref="30"/><nd ref="31"/><nd ref="98"/><nd ref="33"/><nd ref="34"/><tag k="highway" v="primary"/></way>
 <way id="14"><nd ref="30"/><nd ref="97"/><tag k="highway" v="primary"/></way>
-""" + ROAD_WAY
+"""
+        + ROAD_WAY
+    )
     e = _read(write_osm(body))
     f = _features(e)
     assert "way/12" not in f and "way/14" not in f
@@ -233,10 +260,16 @@ def test_unsorted_ids_are_read_correctly_with_a_warning(write_osm):
 
 
 def test_a_self_intersecting_polygon_is_repaired_with_a_warning(write_osm):
-    body = SQUARE + """
-""" + ROAD_NODES + """
+    body = (
+        SQUARE
+        + """
+"""
+        + ROAD_NODES
+        + """
 <way id="11"><nd ref="1"/><nd ref="3"/><nd ref="2"/><nd ref="4"/><nd ref="1"/><tag k="building" v="yes"/></way>
-""" + ROAD_WAY
+"""
+        + ROAD_WAY
+    )
     e = _read(write_osm(body))
     g = _features(e)["way/11"].geometry
     assert g.is_valid and g.geom_type == "MultiPolygon" and len(g.geoms) == 2
@@ -245,14 +278,20 @@ def test_a_self_intersecting_polygon_is_repaired_with_a_warning(write_osm):
 
 
 def test_degenerate_polygons_and_lines_are_skipped_with_a_warning(write_osm):
-    body = SQUARE + """
+    body = (
+        SQUARE
+        + """
 <node id="9" lat="0.003" lon="0.001"/>
-""" + ROAD_NODES + """
+"""
+        + ROAD_NODES
+        + """
 <way id="14"><nd ref="1"/><nd ref="2"/><nd ref="1"/><tag k="building" v="yes"/></way>
 <way id="15"><nd ref="1"/><nd ref="4"/><nd ref="9"/><nd ref="1"/><tag k="landuse" v="grass"/></way>
 <way id="16"><nd ref="1"/><nd ref="1"/><tag k="highway" v="footway"/></way>
 <way id="17"><nd ref="1"/><nd ref="2"/><nd ref="3"/><tag k="building" v="yes"/></way>
-""" + ROAD_WAY
+"""
+        + ROAD_WAY
+    )
     e = _read(write_osm(body))
     assert not {"way/14", "way/15", "way/16", "way/17"} & set(_features(e))
     text = "\n".join(e.warnings.messages())
@@ -262,12 +301,18 @@ def test_degenerate_polygons_and_lines_are_skipped_with_a_warning(write_osm):
 
 
 def test_a_multipolygon_with_a_missing_member_is_skipped_with_a_warning(write_osm):
-    body = SQUARE + ROAD_NODES + """
+    body = (
+        SQUARE
+        + ROAD_NODES
+        + """
 <way id="100"><nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/><nd ref="1"/></way>
-""" + ROAD_WAY + """
+"""
+        + ROAD_WAY
+        + """
 <relation id="31"><member type="way" ref="100" role="outer"/><member type="way" ref="199" role="inner"/>
 <tag k="type" v="multipolygon"/><tag k="leisure" v="park"/></relation>
 """
+    )
     e = _read(write_osm(body))
     assert "relation/31" not in _features(e)
     assert any("relation/31" in m and "multipolygon" in m for m in e.warnings.messages())
@@ -275,30 +320,42 @@ def test_a_multipolygon_with_a_missing_member_is_skipped_with_a_warning(write_os
 
 @pytest.mark.parametrize("bad", ["tall", "5;7", "-3"])
 def test_bad_heights_in_a_file_take_the_fallback_and_name_the_element(write_osm, bad):
-    body = SQUARE + f"""
-""" + ROAD_NODES + f"""
+    body = (
+        SQUARE
+        + """
+"""
+        + ROAD_NODES
+        + f"""
 <way id="40"><nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/><nd ref="1"/><tag k="building" v="yes"/>
 <tag k="height" v="{bad}"/><tag k="building:levels" v="5"/></way>
-""" + ROAD_WAY
+"""
+        + ROAD_WAY
+    )
     e = _read(write_osm(body))
     assert _features(e)["way/40"].height == 15.0
     assert any("way/40" in m and repr(bad) in m for m in e.warnings.messages())
 
 
 def test_unknown_highway_values_are_counted_in_one_warning(write_osm):
-    body = ROAD + """
+    body = (
+        ROAD
+        + """
 <way id="201"><nd ref="20"/><nd ref="21"/><tag k="highway" v="spaceway"/></way>
 <way id="202"><nd ref="21"/><nd ref="22"/><tag k="highway" v="spaceway"/></way>
 """
+    )
     e = _read(write_osm(body))
     msgs = [m for m in e.warnings.messages() if "spaceway" in m]
     assert len(msgs) == 1 and "2 way(s)" in msgs[0]
 
 
 def test_an_extract_without_roads_is_an_input_error(write_osm):
-    body = SQUARE + """
+    body = (
+        SQUARE
+        + """
 <way id="100"><nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/><nd ref="1"/><tag k="building" v="yes"/></way>
 """
+    )
     with pytest.raises(InputError, match=r"x\.osm.*no drivable roads"):
         load_world(write_osm(body), {"test_locations": 5, "val_locations": 5, "routes_per_area": 0})
 
@@ -307,8 +364,17 @@ def test_an_extract_without_buildings_gives_a_flat_world_with_a_warning(write_os
     nodes = "\n".join(f'<node id="{i + 1}" lat="0.005" lon="{0.0001 * i:.4f}"/>' for i in range(91))
     refs = "".join(f'<nd ref="{i + 1}"/>' for i in range(91))
     body = nodes + f'\n<way id="1">{refs}<tag k="highway" v="residential"/></way>'
-    w = load_world(write_osm(body), {"test_areas": ["t"], "test_locations": 5, "val_locations": 5,
-                                     "routes_per_area": 3, "route_length": 4, "area_gap_m": 5})
+    w = load_world(
+        write_osm(body),
+        {
+            "test_areas": ["t"],
+            "test_locations": 5,
+            "val_locations": 5,
+            "routes_per_area": 3,
+            "route_length": 4,
+            "area_gap_m": 5,
+        },
+    )
     assert len(w.locations) == 100  # 1001.9 m of road at 10 m
     assert any("no buildings" in m for m in w.warnings)
 
@@ -319,8 +385,10 @@ def test_locations_outside_the_bounds_are_dropped_with_a_warning(write_osm):
 <node id="2" lat="0.005" lon="0.015"/>
 <way id="1"><nd ref="1"/><nd ref="2"/><tag k="highway" v="primary"/></way>
 """
-    w = load_world(write_osm(body), {"test_areas": ["t"], "test_locations": 5, "val_locations": 5,
-                                     "routes_per_area": 0, "area_gap_m": 5})
+    w = load_world(
+        write_osm(body),
+        {"test_areas": ["t"], "test_locations": 5, "val_locations": 5, "routes_per_area": 0, "area_gap_m": 5},
+    )
     assert np.all(w.locations.lon <= 0.01) and np.all(w.locations.lon >= 0.0)
     # the road runs 1558 m, 1002 m of it inside the bounds (lon 0.001 .. 0.010)
     assert len(w.locations) == pytest.approx(100, abs=1)

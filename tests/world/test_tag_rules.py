@@ -91,8 +91,10 @@ def test_every_highway_class_maps_to_a_road_or_path():
     for value, name in HIGHWAY_CLASSES.items():
         assert name.startswith(("roads_", "paths_")), value
     drivable = {c.name for c in CATEGORIES if c.drivable}
-    assert {HIGHWAY_CLASSES[v] for v in ("motorway", "trunk", "primary", "secondary", "tertiary",
-                                           "unclassified", "residential", "road")} <= drivable
+    assert {
+        HIGHWAY_CLASSES[v]
+        for v in ("motorway", "trunk", "primary", "secondary", "tertiary", "unclassified", "residential", "road")
+    } <= drivable
     for value in ("service", "pedestrian", "footway", "cycleway", "steps", "track", "bridleway"):
         assert HIGHWAY_CLASSES[value] not in drivable
 
