@@ -136,11 +136,16 @@ class GridIndex:
         if ground.shape[0] == 0:
             raise ValueError("cannot index an empty cloud")
         origin = ground.min(axis=0).astype(np.float64)
-        cells = np.floor((ground - origin) / cell_m).astype(np.int64)
-        nx, nz = int(cells[:, 0].max()) + 1, int(cells[:, 1].max()) + 1
-        cell_id = cells[:, 1] * nx + cells[:, 0]
+        # cell coordinates column by column: a 32M-point city stays within a few hundred MB
+        ix = np.floor((ground[:, 0] - origin[0]) / cell_m).astype(np.int64)
+        iz = np.floor((ground[:, 1] - origin[1]) / cell_m).astype(np.int64)
+        nx, nz = int(ix.max()) + 1, int(iz.max()) + 1
+        cell_id = iz * nx + ix
+        del ix, iz
+        if nx * nz < 2**31:
+            cell_id = cell_id.astype(np.int32)  # halves the sort's memory and time
         index_dtype = np.int32 if ground.shape[0] < 2**31 else np.int64
-        order = np.argsort(cell_id, kind="stable").astype(index_dtype)
+        order = np.argsort(cell_id, kind="stable").astype(index_dtype, copy=False)
         counts = np.bincount(cell_id, minlength=nx * nz)
         cell_start = np.zeros(nx * nz + 1, np.int64)
         np.cumsum(counts, out=cell_start[1:])
@@ -251,7 +256,7 @@ class CityCloud:
             start_path = base.with_name(base.name + ".cell_start.npy")
             if not (meta_path.is_file() and order_path.is_file() and start_path.is_file()):
                 log.info("indexing the %s cloud (%d points, %.0f m cells)", self.city, len(self), self.cell_m)
-                grid = GridIndex.build(np.asarray(self.xyz[:, [0, 2]], np.float64), self.cell_m)
+                grid = GridIndex.build(np.asarray(self.xyz[:, [0, 2]], np.float32), self.cell_m)
                 self._writable_cache()
                 _save_npy(order_path, grid.order)
                 _save_npy(start_path, grid.cell_start)
