@@ -1,0 +1,38 @@
+# geoloc-routes: route localisation and a retrieval summary on one embedding file (.npz).
+#   geoloc-routes embeddings=<file.npz> culling=50|100 [pca_dim=16] [routes=<routes.npz>]
+defaults:
+  - paths: default
+  - hydra: default
+  - _self_
+  - experiment: null
+  - optional local: default
+
+task_name: routes
+# The embedding file (geoloc/evaluation/embeddings.py): written by geoloc-eval, or the authors' published ones.
+embeddings: null
+# Percentage of candidate routes kept per step while more than min_candidates remain. 100 follows the
+# published arithmetic floor(n / 100 * 100) (which can drop the single worst route); null never culls.
+culling: 50
+min_candidates: 100
+# A route is localised at step t when the top route's last min(overlap, t) nodes are the truth's.
+overlap: 5
+# PCA to this many dimensions, fitted on the file's map embeddings (null: as stored; published files are 16-D).
+pca_dim: null
+# Routes searched: null = the file's test_routes, or a .npz holding test_routes (a dataset's routes/<area>.npz) or an .npy (R, T).
+routes: null
+retrieval:
+  ks: [1, 5, 10]
+  # top-k % figure: k = ceil(N * percent / 100); the curve is drawn up to curve_max_percent.
+  percent: 1.0
+  curve_max_percent: 1.0
+# FAISS search: kind flat (exact) or ivfpq (nlist cells, m sub-quantizers of nbits bits, nprobe cells searched).
+search:
+  kind: flat
+  nlist: null
+  m: 16
+  nbits: 8
+  nprobe: 16
+  train_size: null
+  seed: 0
+figures: true
+progress: true

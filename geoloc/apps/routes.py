@@ -1,0 +1,108 @@
+"""``geoloc-routes``: route localisation and a retrieval summary on any embedding file.
+
+    geoloc-routes embeddings=<file.npz> culling=50|100 [pca_dim=16] [routes=<routes.npz>]
+
+Prints the route accuracy per step and writes into the run folder: ``metrics.json``
+(``route_accuracy`` per step in %, ``recall@1``, ``recall@5``, ``recall@10``, ``recall@1%`` in %,
+``num_queries``, and the settings), ``metrics.md``, ``route_accuracy.png`` and ``top_percent.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from geoloc.apps.runtime import CONF_DIR, task_wrapper
+from geoloc.errors import InputError
+
+log = logging.getLogger(__name__)
+
+
+def load_routes(path: str | Path) -> np.ndarray:
+    """(R, T) test routes from a ``.npz`` holding ``test_routes`` or an ``.npy``."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"routes={path}: no such file")
+    if path.suffix == ".npy":
+        return np.load(path, allow_pickle=False)
+    if path.suffix != ".npz":
+        raise InputError(f"routes={path}: expected a .npz with test_routes or an .npy (R, T)")
+    with np.load(path, allow_pickle=False) as data:
+        if "test_routes" not in data.files:
+            raise InputError(f"routes={path}: missing key 'test_routes'")
+        return data["test_routes"]
+
+
+@task_wrapper("geoloc-routes")
+def routes(cfg: DictConfig) -> float:
+    """Run the evaluation of ``cfg.embeddings``; returns the route accuracy at step 10 (or the last)."""
+    from geoloc.data.atomic import atomic_write_text
+    from geoloc.evaluation.area_evaluation import evaluate_area, metrics_markdown
+    from geoloc.evaluation.embeddings import read_embeddings
+    from geoloc.evaluation.figures import route_accuracy_figure, top_percent_figure
+    from geoloc.evaluation.retrieval import top_percent_k
+    from geoloc.evaluation.search import SearchConfig
+
+    if not cfg.embeddings:
+        raise InputError("embeddings=<file.npz> is required")
+    file = read_embeddings(cfg.embeddings)
+    test_routes = load_routes(cfg.routes) if cfg.routes else None
+    try:
+        search = SearchConfig(**OmegaConf.to_container(cfg.search, resolve=True))
+    except TypeError as e:
+        raise InputError(f"search: {e}") from None
+    retrieval = cfg.retrieval
+    result = evaluate_area(
+        file,
+        culling=cfg.culling,
+        min_candidates=cfg.min_candidates,
+        overlap=cfg.overlap,
+        pca_dim=cfg.pca_dim,
+        routes=test_routes,
+        ks=tuple(retrieval.ks),
+        percent=retrieval.percent,
+        curve_max_percent=retrieval.curve_max_percent,
+        search=search,
+        progress=cfg.progress,
+    )
+    metrics = {"task": "routes", "embeddings": str(Path(cfg.embeddings).resolve()), **result.metrics()}
+    out = Path(cfg.paths.output_dir)
+    accuracy = metrics["route_accuracy"]
+    for step, value in enumerate(accuracy, start=1):
+        log.info("step %2d: route top-1 accuracy %5.1f %%", step, value)
+    summary = ", ".join(f"{k} {metrics[k]:.2f}" for k in metrics if k.startswith("recall@"))
+    log.info("retrieval over %d queries: %s", metrics["num_queries"], summary)
+    if "published_agreement" in metrics:
+        a = metrics["published_agreement"]
+        log.info("agrees with the file's %s on %d of %d route steps", a["ranking"], a["equal_steps"], a["steps"])
+    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+    name = file.area or Path(cfg.embeddings).stem
+    atomic_write_text(out / "metrics.md", metrics_markdown(metrics, title=f"geoloc-routes: {name}"))
+    if cfg.figures:
+        label = "no culling" if cfg.culling is None else f"{cfg.culling:g} % culling"
+        route_accuracy_figure({f"{name} ({label})": accuracy}, out / "route_accuracy.png", title=name)
+        percents = np.linspace(0, retrieval.curve_max_percent, 51)[1:]
+        ks = sorted({top_percent_k(file.num_locations, p) for p in percents})
+        x = [100.0 * k / file.num_locations for k in ks]
+        top_percent_figure(
+            {name: (x, result.ranks.recall_curve(ks))},
+            out / "top_percent.png",
+            top1={name: metrics["recall@1"]} if "recall@1" in metrics else None,
+            title=name,
+        )
+    log.info("wrote %s", out / "metrics.json")
+    return float(accuracy[min(10, len(accuracy)) - 1])
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="routes", version_base="1.3")
+def main(cfg: DictConfig) -> float:
+    return routes(cfg)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,518 @@
+"""Route localisation: find where a sequence of panoramas was taken by growing candidate routes.
+
+The algorithm of the authors' ``you-are-here`` search (Panphattarasap & Calway, as used by the
+paper), reproduced decision for decision:
+
+1. Every location is a seed route. Route ``r`` of the test set gives the query sequence
+   ``query_embeddings[routes[r, 0]], query_embeddings[routes[r, 1]], ...``.
+2. At step t every candidate adds the L2 distance between the step's query embedding and the map
+   embedding of its last node to its running sum (float64, added in step order).
+3. The candidates are sorted by that sum with a stable sort (equal sums keep their list order).
+   While more than ``min_candidates`` (100) remain, only the first ``floor(n / 100 * culling)``
+   are kept ("50 % culling"); the expression is evaluated in float64 as the published code does,
+   so ``culling=100`` occasionally drops the single worst route (e.g. ``n = 113``, where
+   ``113 / 100 * 100 = 112.99999999999999``). ``culling=None`` never drops anything.
+4. Success at step t: the top route's last ``min(overlap, t)`` nodes equal the truth's (overlap 5).
+5. Unless t is the last step, every kept route is extended by each of its last node's neighbours
+   that it has not visited yet, in the graph's neighbour order; a route without such a neighbour
+   is dropped. Culling therefore happens after the distances of a step are added and before
+   the extension, from the first step on.
+
+Equal sums keep the published list order, which (by induction over the steps) is the
+lexicographic order of ``(sum_t, sum_{t-1}, ..., sum_1, first node, j_2, ..., j_t)`` where ``j_s``
+is the position of the s-th node in its predecessor's neighbour list. The fast search below keeps
+candidates in no particular order and uses that key only where sums are exactly equal (at the
+culling boundary and at the top), recomputing the sums from the route's history with the same
+shape-independent kernel (``geoloc.evaluation.distances``), so the results are identical to the
+published list-based search (``route_localization_reference``) at any tie.
+
+Fast search, written by hand (no library offers this search): all routes of a batch advance
+together as flat candidate arrays (route id, path id, running sum); the histories live once per
+distinct path in a shared table per step (``_Paths``), so the no-revisit test is done once per
+path, not per route; culling uses ``argpartition`` per route instead of a full sort.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from geoloc.errors import InputError
+from geoloc.evaluation.distances import l2_matrix, l2_pairs, transposed
+
+DEFAULT_CULLING = 50.0
+DEFAULT_MIN_CANDIDATES = 100
+DEFAULT_OVERLAP = 5
+
+
+@dataclass(frozen=True)
+class RouteLocalization:
+    """Outcome of route localisation for R test routes of T steps.
+
+    success: (R, T) bool, the top route's last min(overlap, t) nodes equal the truth at step t;
+    best_node: (R, T) int64, last node of the top route at step t (-1 when no candidate is left);
+    num_candidates: (R, T) int64, candidate routes kept at step t after culling.
+    """
+
+    success: np.ndarray
+    best_node: np.ndarray
+    num_candidates: np.ndarray
+    culling: float | None
+    min_candidates: int
+    overlap: int
+
+    @property
+    def accuracy(self) -> np.ndarray:
+        """(T,) share of routes localised at each step, in %."""
+        return 100.0 * self.success.mean(axis=0)
+
+
+@dataclass(frozen=True)
+class StreetGraph:
+    """Directed street graph in CSR form: the neighbours of node i are ``idx[ptr[i]:ptr[i + 1]]``."""
+
+    ptr: np.ndarray
+    idx: np.ndarray
+
+    @property
+    def num_nodes(self) -> int:
+        return len(self.ptr) - 1
+
+    @property
+    def degree(self) -> np.ndarray:
+        return np.diff(self.ptr)
+
+    def neighbors(self, node: int) -> np.ndarray:
+        return self.idx[self.ptr[node] : self.ptr[node + 1]]
+
+    def neighbor_position(self, source: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Position of each ``target`` in its ``source``'s neighbour list (same shapes; -1 if absent)."""
+        source = np.asarray(source, dtype=np.int64)
+        target = np.asarray(target)
+        pos = np.full(source.shape, -1, dtype=np.int64)
+        deg = self.degree[source]
+        for j in range(int(deg.max(initial=0))):
+            at = np.minimum(self.ptr[source] + j, max(len(self.idx) - 1, 0))
+            hit = (deg > j) & (pos < 0) & (self.idx[at] == target)
+            pos[hit] = j
+        return pos
+
+
+def check_graph(
+    neighbor_ptr: np.ndarray, neighbor_idx: np.ndarray, num_nodes: int, source: str = "graph"
+) -> StreetGraph:
+    """Validate a CSR street graph of ``num_nodes`` nodes; InputError naming ``source`` and the key."""
+    ptr = np.asarray(neighbor_ptr)
+    idx = np.asarray(neighbor_idx)
+    if ptr.ndim != 1 or ptr.dtype.kind not in "iu" or len(ptr) != num_nodes + 1:
+        raise InputError(
+            f"{source}: neighbor_ptr must be integers of shape ({num_nodes + 1},), got {ptr.dtype} {ptr.shape}"
+        )
+    if idx.ndim != 1 or idx.dtype.kind not in "iu":
+        raise InputError(f"{source}: neighbor_idx must be a 1-D integer array, got {idx.dtype} {idx.shape}")
+    ptr = ptr.astype(np.int64)
+    if ptr[0] != 0 or np.any(np.diff(ptr) < 0) or ptr[-1] != len(idx):
+        raise InputError(
+            f"{source}: neighbor_ptr must start at 0, never decrease and end at len(neighbor_idx) = {len(idx)}"
+        )
+    if len(idx) and (idx.min() < 0 or idx.max() >= num_nodes):
+        raise InputError(f"{source}: neighbor_idx has node ids outside [0, {num_nodes})")
+    src = np.repeat(np.arange(num_nodes), np.diff(ptr))
+    pairs = src * num_nodes + idx.astype(np.int64)
+    values, repeats = np.unique(pairs, return_counts=True)
+    if len(values) != len(pairs):
+        dup = values[repeats > 1][0]
+        raise InputError(
+            f"{source}: neighbor_idx lists node {dup % num_nodes} twice among the neighbours of node {dup // num_nodes}"
+        )
+    return StreetGraph(ptr=ptr, idx=idx.astype(np.int32 if num_nodes < 2**31 else np.int64))
+
+
+def check_routes(routes: np.ndarray, graph: StreetGraph, source: str = "routes") -> np.ndarray:
+    """Validate (R, T) test routes: node ids in range and every step along an edge of ``graph``."""
+    routes = np.asarray(routes)
+    if routes.ndim != 2 or routes.dtype.kind not in "iu" or routes.shape[0] == 0 or routes.shape[1] == 0:
+        raise InputError(
+            f"{source}: test routes must be a non-empty (R, T) integer array, got {routes.dtype} {routes.shape}"
+        )
+    routes = routes.astype(np.int64)
+    if routes.min() < 0 or routes.max() >= graph.num_nodes:
+        raise InputError(f"{source}: test routes have node ids outside [0, {graph.num_nodes})")
+    if routes.shape[1] > 1:
+        pos = graph.neighbor_position(routes[:, :-1], routes[:, 1:])
+        bad = np.argwhere(pos < 0)
+        if len(bad):
+            r, s = bad[0]
+            raise InputError(
+                f"{source}: route {r} goes from node {routes[r, s]} to node {routes[r, s + 1]} at step {s + 1}, "
+                "which is not an edge of the street graph"
+            )
+    return routes
+
+
+def keep_count(num: np.ndarray | int, culling: float | None, min_candidates: int) -> np.ndarray:
+    """Candidates kept out of ``num``: ``floor(num / 100 * culling)`` while ``num > min_candidates``.
+
+    Evaluated in float64 in the published order of operations (divide, then multiply).
+    """
+    num = np.asarray(num, dtype=np.int64)
+    if culling is None:
+        return num.copy()
+    kept = np.floor(num.astype(np.float64) / 100.0 * float(culling)).astype(np.int64)
+    return np.where(num > min_candidates, np.minimum(kept, num), num)
+
+
+def check_culling(culling: float | None, min_candidates: int, overlap: int) -> float | None:
+    """Validate the search parameters (InputError naming the one at fault)."""
+    if culling is not None:
+        if isinstance(culling, bool) or not isinstance(culling, int | float) or not (0 < culling <= 100):
+            raise InputError(f"culling must be a percentage in (0, 100] or null for none, got {culling!r}")
+        culling = float(culling)
+    if isinstance(min_candidates, bool) or not isinstance(min_candidates, int) or min_candidates < 0:
+        raise InputError(f"min_candidates must be a non-negative integer, got {min_candidates!r}")
+    if isinstance(overlap, bool) or not isinstance(overlap, int) or overlap < 1:
+        raise InputError(f"overlap must be a positive integer, got {overlap!r}")
+    return culling
+
+
+def _embeddings(array: np.ndarray, name: str) -> np.ndarray:
+    array = np.asarray(array)
+    if array.ndim != 2 or array.dtype.kind not in "fiu" or not np.isfinite(array).all():
+        raise InputError(f"{name} must be a finite (K, D) numeric array, got {array.dtype} {array.shape}")
+    return array.astype(np.float64, copy=False)
+
+
+def _ragged_arange(counts: np.ndarray) -> np.ndarray:
+    """[0..c0-1, 0..c1-1, ...] for counts (n,)."""
+    total = int(counts.sum())
+    starts = np.cumsum(counts) - counts
+    return np.arange(total, dtype=np.int64) - np.repeat(starts, counts)
+
+
+@dataclass
+class _Paths:
+    """The distinct candidate paths of one step: last node (P,) and node history (P, t)."""
+
+    last: np.ndarray
+    hist: np.ndarray
+
+
+def _children(paths: _Paths, distinct: np.ndarray, graph: StreetGraph):
+    """Unvisited-neighbour children of the paths ``distinct``, in path then neighbour order.
+
+    Returns owner (C,) (position in ``distinct``) and the children as ``_Paths`` (C,), (C, t + 1).
+    """
+    last = paths.last[distinct]
+    deg = graph.degree[last]
+    owner = np.repeat(np.arange(len(distinct)), deg)
+    nb = graph.idx[np.repeat(graph.ptr[last], deg) + _ragged_arange(deg)]
+    hist = paths.hist[distinct[owner]]
+    fresh = ~(hist == nb[:, None]).any(axis=1)
+    owner, nb = owner[fresh], nb[fresh]
+    new_hist = np.empty((len(nb), hist.shape[1] + 1), dtype=hist.dtype)
+    new_hist[:, :-1] = hist[fresh]
+    new_hist[:, -1] = nb
+    return owner, _Paths(last=nb, hist=new_hist)
+
+
+class _PathTree:
+    """Every path an unculled search can hold, grown on demand and shared by all routes.
+
+    Step t has P_t paths: ``last[t]`` (P_t,) their last nodes and ``parent[t]`` (P_t,) their
+    prefixes among the paths of step t - 1; only the deepest step keeps its full history.
+    """
+
+    def __init__(self, graph: StreetGraph):
+        seeds = np.arange(graph.num_nodes, dtype=np.int32)
+        self.graph = graph
+        self.last = [seeds]
+        self.parent = [np.zeros(0, dtype=np.int64)]
+        self._deepest = _Paths(last=seeds, hist=seeds[:, None])
+
+    def level(self, step: int) -> tuple[np.ndarray, np.ndarray]:
+        while len(self.last) <= step:
+            owner, self._deepest = _children(self._deepest, np.arange(len(self.last[-1])), self.graph)
+            self.last.append(self._deepest.last)
+            self.parent.append(owner)
+        return self.last[step], self.parent[step]
+
+    def paths(self, step: int) -> _Paths:
+        """All paths of ``step`` with their full histories (P_t, step + 1)."""
+        last, _ = self.level(step)
+        hist = self.history(step, np.arange(len(last)), step + 1).astype(np.int32)
+        return _Paths(last=last, hist=hist)
+
+    def history(self, step: int, ids: np.ndarray, width: int) -> np.ndarray:
+        """(n, width) last ``width`` nodes (oldest first) of the paths ``ids`` of ``step``."""
+        self.level(step)
+        out = np.empty((len(ids), width), dtype=np.int64)
+        cur = np.asarray(ids)
+        for back in range(width):
+            out[:, width - 1 - back] = self.last[step - back][cur]
+            if back < width - 1:
+                cur = self.parent[step - back][cur]
+        return out
+
+
+class _Context:
+    """What every batch shares: map embeddings (D, K), graph, path tree, queries, parameters."""
+
+    def __init__(self, map_t, queries, graph, culling, min_candidates, overlap):
+        self.map_t = map_t
+        self.queries = queries
+        self.graph = graph
+        self.tree = _PathTree(graph)
+        self.culling = culling
+        self.min_candidates = min_candidates
+        self.overlap = overlap
+
+    def published_order(self, hist: np.ndarray, route: np.ndarray) -> np.ndarray:
+        """Order of candidate paths (c, t) of one route in the published list after step t.
+
+        Sorting key (most significant first): running sums after steps t, t-1, ..., 1, the first
+        node, then the neighbour positions j_2..j_t. Sums are recomputed bit-identically.
+        """
+        count, width = hist.shape
+        q_t = transposed(self.queries[route[:width]])
+        d = l2_pairs(self.map_t, hist.ravel(), q_t, np.tile(np.arange(width), count)).reshape(count, width)
+        sums = np.cumsum(d, axis=1)
+        j = self.graph.neighbor_position(hist[:, :-1], hist[:, 1:])
+        keys = [j[:, k] for k in reversed(range(width - 1))] + [hist[:, 0]] + [sums[:, k] for k in range(width)]
+        return np.lexsort(keys)
+
+
+def _extend(paths: _Paths, cand_route, cand_path, cand_sum, graph: StreetGraph):
+    """Extend every candidate by its last node's unvisited neighbours; childless candidates vanish."""
+    used = np.zeros(len(paths.last), dtype=bool)
+    used[cand_path] = True
+    distinct = np.flatnonzero(used)
+    inverse = (np.cumsum(used, dtype=np.int32) - 1)[cand_path]
+    owner, children = _children(paths, distinct, graph)
+    per_path = np.bincount(owner, minlength=len(distinct))
+    first_child = (np.cumsum(per_path) - per_path).astype(np.int32)
+    count = per_path[inverse]
+    parent = np.repeat(np.arange(len(cand_path), dtype=np.int32), count)
+    new_path = first_child[inverse][parent] + _ragged_arange(count).astype(np.int32)
+    return children, cand_route[parent], new_path, cand_sum[parent]
+
+
+def _select(seg: np.ndarray, keep: int, order_of) -> np.ndarray:
+    """Mask of the ``keep`` first of ``seg`` (running sums of one route) in published order."""
+    mask = np.zeros(len(seg), dtype=bool)
+    if keep <= 0:
+        return mask
+    threshold = np.partition(seg, keep - 1)[keep - 1]
+    less = seg < threshold
+    n_less = int(less.sum())
+    tied = np.flatnonzero(seg == threshold)
+    mask |= less
+    mask[tied[order_of(tied)[: keep - n_less]]] = True
+    return mask
+
+
+def _kth(seg: np.ndarray, keep: int) -> float:
+    """The keep-th smallest running sum of a route (-inf when nothing is kept)."""
+    return float(np.partition(seg, keep - 1)[keep - 1]) if keep > 0 else -np.inf
+
+
+def _dense_order(ctx: _Context, step: int, cols: np.ndarray, route: np.ndarray, tied: np.ndarray) -> np.ndarray:
+    return ctx.published_order(ctx.tree.history(step, cols[tied], step + 1), route)
+
+
+def _sparse_order(ctx: _Context, hist: np.ndarray, paths: np.ndarray, route: np.ndarray, tied: np.ndarray):
+    return ctx.published_order(hist[paths[tied]], route)
+
+
+class _Scratch:
+    """Reusable float64 buffers: fresh multi-megabyte arrays each step cost more in page faults than in work."""
+
+    def __init__(self):
+        self._buffers: dict[str, np.ndarray] = {}
+
+    def get(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        size = math.prod(shape)
+        buf = self._buffers.get(name)
+        if buf is None or len(buf) < size:
+            buf = self._buffers[name] = np.empty(max(size, 1))
+        return buf[:size].reshape(shape)
+
+
+def _search_batch(ctx: _Context, routes: np.ndarray, success, best_node, num_candidates, bar, dense_only: bool):
+    """Advance all ``routes`` (B, T) together and fill the (B, T) output slices.
+
+    Two representations of the same candidates: while most paths of the shared tree are candidates
+    of most routes (the first steps, or always without culling) a dense (B, P_t) matrix of running
+    sums with +inf for "not a candidate"; once culling has thinned them, flat arrays of
+    (route, path, sum) grouped by route.
+    """
+    num_routes, steps = routes.shape
+    tree = ctx.tree
+    scratch = _Scratch()
+    sums = np.zeros((num_routes, 0))
+    dropped = False  # whether any +inf is in ``sums``
+    for step in range(steps):
+        last, parent = tree.level(step)
+        width = len(last)
+        block = scratch.get("block", (num_routes, len(ctx.queries)))
+        l2_matrix(ctx.map_t, ctx.queries[routes[:, step]], out=block)
+        new = scratch.get("sums" if step % 2 else "sums'", (num_routes, width))
+        if step == 0:
+            new[...] = block
+        else:
+            np.take(sums, parent, axis=1, out=new, mode="clip")
+            new += np.take(block, last, axis=1, out=scratch.get("gather", new.shape), mode="clip")
+        sums = new
+        counts = np.isfinite(sums).sum(axis=1) if dropped else np.full(num_routes, width)
+        keep = keep_count(counts, ctx.culling, ctx.min_candidates)
+        cull = np.flatnonzero(keep < counts)
+        if len(cull):
+            for r in cull:
+                row = sums[r]
+                drop = row > _kth(row, int(keep[r]))
+                if width - np.count_nonzero(drop) > keep[r]:  # equal sums straddle the cut
+                    cols = np.flatnonzero(np.isfinite(row))
+                    order_of = functools.partial(_dense_order, ctx, step, cols, routes[r])
+                    drop[:] = True
+                    drop[cols[_select(row[cols], int(keep[r]), order_of)]] = False
+                row[drop] = np.inf
+            counts[cull] = keep[cull]
+            dropped = True
+        num_candidates[:, step] = counts
+        alive = np.flatnonzero(counts > 0)
+        if len(alive):
+            live = sums if len(alive) == num_routes else sums[alive]
+            top = np.argmin(live, axis=1)
+            minima = live[np.arange(len(alive)), top]
+            for i in np.flatnonzero(np.count_nonzero(live == minima[:, None], axis=1) > 1):
+                tied = np.flatnonzero(live[i] == minima[i])
+                top[i] = tied[ctx.published_order(tree.history(step, tied, step + 1), routes[alive[i]])[0]]
+            _score(ctx, tree.history(step, top, min(ctx.overlap, step + 1)), routes, alive, step, success, best_node)
+        bar.update(1)
+        if not len(alive):
+            bar.update(steps - step - 1)
+            return
+        if not dense_only and step + 1 < steps and counts.sum() * 4 < sums.size:
+            rows, cols = np.nonzero(np.isfinite(sums))
+            state = (tree.paths(step), rows.astype(np.int32), cols.astype(np.int32), sums[rows, cols])
+            _search_sparse(ctx, routes, step + 1, state, success, best_node, num_candidates, bar)
+            return
+
+
+def _search_sparse(
+    ctx: _Context, routes: np.ndarray, first_step: int, state, success, best_node, num_candidates, bar
+) -> None:
+    """Continue the search from ``first_step`` on flat candidates (route, path, sum) grouped by route."""
+    num_routes, steps = routes.shape
+    queries_t = transposed(ctx.queries[routes.ravel()])  # column r * T + s = query of route r at step s
+    paths, cand_route, cand_path, cand_sum = state
+    for step in range(first_step, steps):
+        paths, cand_route, cand_path, cand_sum = _extend(paths, cand_route, cand_path, cand_sum, ctx.graph)
+        query = cand_route.astype(np.int64) * steps + step
+        cand_sum += l2_pairs(ctx.map_t, paths.last[cand_path], queries_t, query)
+        counts = np.bincount(cand_route, minlength=num_routes)
+        keep = keep_count(counts, ctx.culling, ctx.min_candidates)
+        cull = np.flatnonzero(keep < counts)
+        if len(cull):
+            offsets = np.cumsum(counts) - counts
+            threshold = np.full(num_routes, np.inf)
+            for r in cull:
+                threshold[r] = _kth(cand_sum[offsets[r] : offsets[r] + counts[r]], int(keep[r]))
+            mask = cand_sum <= threshold[cand_route]
+            kept = np.bincount(cand_route[mask], minlength=num_routes)
+            for r in np.flatnonzero(kept > keep):  # equal sums straddle the cut
+                lo, hi = offsets[r], offsets[r] + counts[r]
+                order_of = functools.partial(_sparse_order, ctx, paths.hist, cand_path[lo:hi], routes[r])
+                mask[lo:hi] = _select(cand_sum[lo:hi], int(keep[r]), order_of)
+            cand_route, cand_path, cand_sum = cand_route[mask], cand_path[mask], cand_sum[mask]
+            counts = np.minimum(counts, keep)
+        num_candidates[:, step] = counts
+        alive = np.flatnonzero(counts > 0)
+        if len(alive):
+            top = _top(ctx, paths, cand_route, cand_path, cand_sum, counts, routes)
+            _score(ctx, paths.hist[cand_path[top]], routes, alive, step, success, best_node)
+        bar.update(1)
+        if not len(alive):
+            bar.update(steps - step - 1)
+            return
+
+
+def _score(ctx: _Context, top_hist: np.ndarray, routes, alive, step, success, best_node) -> None:
+    """Record step ``step`` for the routes ``alive`` whose top paths end with ``top_hist`` (n, w)."""
+    width = min(ctx.overlap, step + 1)
+    best_node[alive, step] = top_hist[:, -1]
+    success[alive, step] = (top_hist[:, -width:] == routes[alive, step + 1 - width : step + 1]).all(axis=1)
+
+
+def _top(ctx: _Context, paths: _Paths, cand_route, cand_path, cand_sum, counts, routes) -> np.ndarray:
+    """Index of each non-empty route's first candidate in published order (minimum running sum)."""
+    alive = counts > 0
+    starts = (np.cumsum(counts) - counts)[alive]
+    minima = np.minimum.reduceat(cand_sum, starts)
+    at_min = np.flatnonzero(cand_sum == np.repeat(minima, counts[alive]))
+    route_of = cand_route[at_min]
+    first = at_min[np.r_[True, route_of[1:] != route_of[:-1]]]
+    for i in np.flatnonzero(np.bincount(route_of, minlength=len(counts))[alive] > 1):
+        r = np.flatnonzero(alive)[i]
+        tied = at_min[route_of == r]
+        first[i] = tied[ctx.published_order(paths.hist[cand_path[tied]], routes[r])[0]]
+    return first
+
+
+def route_localization(
+    map_embeddings: np.ndarray,
+    query_embeddings: np.ndarray,
+    neighbor_ptr: np.ndarray,
+    neighbor_idx: np.ndarray,
+    routes: np.ndarray,
+    *,
+    culling: float | None = DEFAULT_CULLING,
+    min_candidates: int = DEFAULT_MIN_CANDIDATES,
+    overlap: int = DEFAULT_OVERLAP,
+    progress: bool = False,
+    batch_elements: int = 2_500_000,
+) -> RouteLocalization:
+    """Localise each test route step by step (see the module docstring for the exact algorithm).
+
+    map_embeddings, query_embeddings: (K, D), one per location (computed in float64);
+    neighbor_ptr (K + 1,), neighbor_idx (E,): the directed street graph in CSR form;
+    routes: (R, T) node ids, the ground-truth walks whose queries are searched;
+    culling: percentage kept per step while more than ``min_candidates`` remain (None: keep all);
+    batch_elements: routes are searched in batches of about ``batch_elements / K`` routes (fewer
+    without culling, where every route holds every path of the widest step).
+    """
+    culling = check_culling(culling, min_candidates, overlap)
+    maps = _embeddings(map_embeddings, "map_embeddings")
+    queries = _embeddings(query_embeddings, "query_embeddings")
+    if queries.shape != maps.shape:
+        raise InputError(f"query_embeddings {queries.shape} and map_embeddings {maps.shape} must have the same shape")
+    graph = check_graph(neighbor_ptr, neighbor_idx, len(maps))
+    routes = check_routes(routes, graph)
+    num_routes, steps = routes.shape
+    ctx = _Context(transposed(maps), queries, graph, culling, min_candidates, overlap)
+    success = np.zeros((num_routes, steps), dtype=bool)
+    best_node = np.full((num_routes, steps), -1, dtype=np.int64)
+    num_candidates = np.zeros((num_routes, steps), dtype=np.int64)
+    # Without real culling every route keeps (nearly) every path: the dense form all the way.
+    dense_only = culling is None or culling >= 100
+    widest = max(len(ctx.tree.level(step)[0]) for step in range(steps)) if dense_only else len(maps)
+    batch = max(1, batch_elements // widest)
+    with tqdm(total=num_routes * steps, desc="route search", unit="step", disable=not progress, leave=False) as bar:
+        for lo in range(0, num_routes, batch):
+            hi = min(lo + batch, num_routes)
+            sub = [a[lo:hi] for a in (success, best_node, num_candidates)]
+            _search_batch(ctx, routes[lo:hi], *sub, _BatchBar(bar, hi - lo), dense_only)
+    return RouteLocalization(success, best_node, num_candidates, culling, min_candidates, overlap)
+
+
+class _BatchBar:
+    """A step of a batch advances the progress bar by the batch's number of routes."""
+
+    def __init__(self, bar, size: int):
+        self.bar, self.size = bar, size
+
+    def update(self, steps: int) -> None:
+        self.bar.update(steps * self.size)

@@ -1,0 +1,68 @@
+"""geoloc's evaluation on the authors' own published Union Square embeddings reproduces their results.
+
+The files (``../shared/reference/published-routes/``) hold the authors' 16-D embeddings of three
+models, the street graph, the 500 test routes and their route search's result per route and step;
+the README's figures are the single-image recall they reproduce.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from geoloc.evaluation.embeddings import read_embeddings
+from geoloc.evaluation.retrieval import retrieval_summary
+from geoloc.evaluation.route_localization import route_localization
+
+# README of published-routes: R@1, R@5, R@10, top-1 % (top-50 of 5,000), and route accuracy at steps 1 / 5 / 10.
+PUBLISHED = {
+    "2d": ((42.14, 71.90, 81.44, 94.40), (37.2, 70.6, 89.0)),
+    "2dsafapolar": ((47.38, 76.22, 84.82, 96.22), (46.0, 81.6, 95.6)),
+    "dgcnn2to3": ((63.68, 87.82, 92.82, 98.58), (61.6, 88.4, 96.8)),
+}
+
+
+def load(published_routes, model: str):
+    return read_embeddings(published_routes / f"unionsquare5k_{model}.npz")
+
+
+def search(f, routes: np.ndarray, culling: float):
+    return route_localization(
+        f.map_embeddings, f.query_embeddings, f.neighbor_ptr, f.neighbor_idx, routes, culling=culling
+    )
+
+
+@pytest.mark.parametrize("model", sorted(PUBLISHED))
+def test_route_search_with_50_percent_culling_equals_the_published_ranking(published_routes, model):
+    f = load(published_routes, model)
+    result = search(f, f.test_routes, 50)
+    np.testing.assert_array_equal(result.success, f.rankings["culling50"].astype(bool))
+    np.testing.assert_allclose(result.accuracy[[0, 4, 9]], PUBLISHED[model][1])
+
+
+@pytest.mark.parametrize("model", sorted(PUBLISHED))
+def test_route_search_without_culling_equals_the_published_ranking_where_culling_mattered(published_routes, model):
+    # Every route the two published searches disagree on, plus the first 20: routes are searched independently.
+    f = load(published_routes, model)
+    differ = np.flatnonzero((f.rankings["culling50"] != f.rankings["culling100"]).any(axis=1))
+    rows = np.union1d(differ, np.arange(20))
+    result = search(f, f.test_routes[rows], 100)
+    np.testing.assert_array_equal(result.success, f.rankings["culling100"][rows].astype(bool))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", sorted(PUBLISHED))
+def test_route_search_without_culling_equals_the_published_ranking(published_routes, model):
+    f = load(published_routes, model)
+    result = search(f, f.test_routes, 100)
+    np.testing.assert_array_equal(result.success, f.rankings["culling100"].astype(bool))
+
+
+@pytest.mark.parametrize("model", sorted(PUBLISHED))
+def test_retrieval_gives_the_published_recall(published_routes, model):
+    f = load(published_routes, model)
+    summary = retrieval_summary(f.map_embeddings, f.query_embeddings)
+    assert summary["k@1%"] == 50
+    assert summary["num_queries"] == 5000
+    got = [round(summary[k], 2) for k in ("recall@1", "recall@5", "recall@10", "recall@1%")]
+    assert got == list(PUBLISHED[model][0])
