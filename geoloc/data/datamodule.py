@@ -6,17 +6,18 @@ generated dataset the ones left null are taken from ``manifest.json``'s ``areas`
 Several validation or test areas give one DataLoader each, in config order (evaluation needs
 per-area embeddings); ``val_areas`` / ``test_areas`` name them.
 
-Workers: each DataLoader worker seeds torch, numpy, ``random`` and the Dataset's own generator
-from ``SeedSequence([worker seed, global rank])`` (``seed_worker``), where the worker seed is
-torch's (base seed + worker id), so ``seed_everything(workers=True)`` reproduces a run and DDP
-ranks draw different augmentations. Workers persist across epochs; memory is pinned when a GPU is
-present. The city caches (binary labels, grid index) are built once in ``prepare_data`` on the
-main process, so workers and ranks only memory-map them.
+Randomness: training batches come from ``geoloc.training.samplers.resumable_loader``: the order
+of epoch e is drawn from ``SeedSequence([seed, e])`` and each training sample reseeds the Dataset
+from ``SeedSequence([seed, e, index])``, so augmentations depend neither on the worker that loads
+them nor on the rank, and a run resumed from a checkpoint (even mid-epoch) sees exactly the batches
+it would have seen. Evaluation samples draw from ``SeedSequence([seed, index])`` (the Dataset).
+Each worker also seeds torch, numpy and ``random`` (for any other code) and the Dataset's own
+generator from ``SeedSequence([worker seed, global rank])`` (``seed_worker``, the role of
+Lightning's ``seed_everything(workers=True)`` hook, which a loader with its own does not get).
 
-Training batches come from ``geoloc.training.samplers.resumable_loader``: the order of epoch e is
-drawn from ``SeedSequence([seed, e])`` and each training sample reseeds the Dataset from
-``SeedSequence([seed, e, index])``, so augmentations do not depend on the worker that loads them
-and a run resumed from a checkpoint (even mid-epoch) sees exactly the batches it would have seen.
+Workers persist across epochs; memory is pinned when a GPU is present. The city caches (binary
+labels, grid index) are built once in ``prepare_data`` on the main process, so workers and ranks
+only memory-map them.
 """
 
 from __future__ import annotations
@@ -259,6 +260,7 @@ class GeolocDataModule(L.LightningDataModule):
 class _Concat(torch.utils.data.ConcatDataset):
     """Several training areas as one; ``reseed`` reaches every part (each keeps its own generator)."""
 
-    def reseed(self, seed: np.random.SeedSequence) -> None:
-        for part, child in zip(self.datasets, seed.spawn(len(self.datasets)), strict=True):
+    def reseed(self, seed: np.random.SeedSequence | int) -> None:
+        sequence = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(int(seed))
+        for part, child in zip(self.datasets, sequence.spawn(len(self.datasets)), strict=True):
             part.reseed(child)

@@ -112,3 +112,11 @@ def test_published_config_names_the_release_areas(cfg_factory, published_example
     assert sample["panorama"].shape == (1, 3, 224, 448)
     with pytest.raises(DatasetFormatError, match=r"csv/wallstreet5kU.csv: file not found"):
         dm.setup("test")
+
+
+def test_several_training_areas_are_one_training_set(tiny_dataset):
+    dm = GeolocDataModule(str(tiny_dataset), train_areas=["tinyarea", "partA_partB"], modalities=["points"],
+                          **{**SMALL, "batch_size": 7})
+    batches = list(dm.train_dataloader())
+    assert len(batches) == 1 and batches[0]["points"].shape == (7, 2, 128, 3)
+    assert sorted(batches[0]["global_index"].tolist()) == [0, 1, 2, 3, 4, 6, 7]  # both areas, every location
