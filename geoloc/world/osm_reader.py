@@ -44,6 +44,7 @@ import osmium
 import shapely
 from shapely.geometry import LineString, MultiLineString, MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
+from tqdm import tqdm
 
 from geoloc.errors import InputError
 from geoloc.world.categories import BUILDINGS, category
@@ -66,6 +67,7 @@ PROLOG_LIMIT = 1 << 20  # bytes of prolog scanned for declarations before the ro
 MIN_AREA_M2 = 0.5  # a polygon smaller than this is degenerate
 PARTS_COVER = 0.9
 SPLITS = ("train", "val", "test")
+PROGRESS_BYTES = 20 << 20  # files from this size on show a progress bar while they are read
 
 
 @dataclass
@@ -179,16 +181,28 @@ class _Raw:
     polygon_ways: dict[str, tuple[int, dict, list[tuple[float, float]]]] = field(default_factory=dict)
     polygon_relations: dict[str, tuple[int, dict]] = field(default_factory=dict)
     districts: list[tuple[str, dict, list]] = field(default_factory=list)
-    node_lon: list[float] = field(default_factory=list)
-    node_lat: list[float] = field(default_factory=list)
+    node_box: list[float] = field(default_factory=lambda: [math.inf, math.inf, -math.inf, -math.inf])
 
 
-def _main_pass(path: Path, log: WarningLog, check_order: bool, unknown: Counter) -> _Raw:
+def _main_pass(path: Path, log: WarningLog, check_order: bool, unknown: Counter, need_box: bool) -> _Raw:
     raw = _Raw()
     fp = osmium.FileProcessor(str(path)).with_areas()
     rank = {"n": 0, "w": 1, "r": 2}
     last = (-1, -math.inf)
+    box = raw.node_box
+    # a bar only for files big enough to take a while; counted in chunks to stay cheap
+    bar = tqdm(
+        desc=f"reading {path.name}",
+        unit=" objects",
+        unit_scale=True,
+        leave=False,
+        disable=path.stat().st_size < PROGRESS_BYTES,
+    )
+    count = 0
     for obj in fp:
+        count += 1
+        if not count & 0xFFFF:
+            bar.update(0x10000)
         kind = obj.type_str()
         if check_order and kind in rank:
             key = (rank[kind], obj.id)
@@ -196,10 +210,12 @@ def _main_pass(path: Path, log: WarningLog, check_order: bool, unknown: Counter)
                 raise _Unsorted(f"{['node', 'way', 'relation'][key[0]]}/{obj.id}")
             last = key
         if kind == "n":
-            loc = obj.location
-            if loc.valid():
-                raw.node_lon.append(loc.lon)
-                raw.node_lat.append(loc.lat)
+            if need_box:
+                loc = obj.location
+                if loc.valid():
+                    lon, lat = loc.lon, loc.lat
+                    box[0], box[1] = min(box[0], lon), min(box[1], lat)
+                    box[2], box[3] = max(box[2], lon), max(box[3], lat)
             continue
         if kind == "w":
             if not len(obj.tags):
@@ -226,6 +242,7 @@ def _main_pass(path: Path, log: WarningLog, check_order: bool, unknown: Counter)
             match = classify(tags, closed=True)
             if match is not None and match.shape == "polygon":
                 raw.areas[osm_id] = (match.category, tags, rings)
+    bar.close()
     return raw
 
 
@@ -275,11 +292,11 @@ def _collect_way(obj, tags: dict, raw: _Raw, log: WarningLog, unknown: Counter) 
         raw.lines.append((osm_id, match.category, tags, refs[a:b], coords[a:b]))
 
 
-def _read_all(path: Path, unknown: Counter) -> tuple[_Raw, WarningLog]:
+def _read_all(path: Path, unknown: Counter, need_box: bool) -> tuple[_Raw, WarningLog]:
     log = WarningLog(path.name)
     try:
         try:
-            return _main_pass(path, log, True, unknown), log
+            return _main_pass(path, log, True, unknown, need_box), log
         except _Unsorted as e:
             what = e.what
         except RuntimeError as e:
@@ -299,7 +316,7 @@ def _read_all(path: Path, unknown: Counter) -> tuple[_Raw, WarningLog]:
                 merger.apply(writer, simplify=True)
             finally:
                 writer.close()
-            return _main_pass(sorted_path, log, False, unknown), log
+            return _main_pass(sorted_path, log, False, unknown, need_box), log
     except InputError:
         raise
     except (RuntimeError, ValueError, OSError) as e:
@@ -390,15 +407,15 @@ def read_osm(path: Path, heights: HeightRules) -> OsmExtract:
         check_xml_prolog(path)
     unknown: Counter = Counter()
     box = _header_box(path)
-    raw, log = _read_all(path, unknown)
+    raw, log = _read_all(path, unknown, need_box=box is None)
     for value, count in sorted(unknown.items()):
         message = f"{count} way(s) with highway={value!r}, a value the tag table does not know; skipped"
         log.add("unknown_highway", message)
 
     if box is None:
-        if not raw.node_lon:
+        if not math.isfinite(raw.node_box[0]):
             raise InputError(f"{path}: the file has no nodes with a location")
-        box = (min(raw.node_lon), min(raw.node_lat), max(raw.node_lon), max(raw.node_lat))
+        box = tuple(raw.node_box)
     projection = LocalProjection((box[1] + box[3]) / 2.0, (box[0] + box[2]) / 2.0)
 
     proj = _Projector()
