@@ -30,7 +30,8 @@ Layout (x east, y north, a square of ``extent_m``; fractions scale with it):
                          bridleway, parking, alleys, the motorway
   ============== ======= ========================================================== ===============
 
-  ``street_layout=grid`` or ``irregular`` gives every district that one pattern instead.
+  ``street_layout=grid`` or ``irregular`` gives every district that one pattern instead (one street
+  of each class the mix would have, a pedestrian street say, is kept by retagging a residential one).
 - blocks are subdivided into lots; a lot holds a building (low-rise 1-4 levels, mid-rise 5-12,
   towers 60-200 m; some towers as ``building:part`` podium + shaft, some blocks as courtyard
   buildings drawn as multipolygons), a garden, scrub or a small car park. Heights are tagged
@@ -323,15 +324,41 @@ class _City:
                     self.rng(f"streets/{cell.name}"),
                 )
                 continue
-            a_sp, s_sp = c.cfg.grid_avenue_spacing_m, c.cfg.grid_street_spacing_m
+            # each seed draws its own grids: spacings within 10 %, angles within 4 degrees (but
+            # the grid district keeps Manhattan's angle)
+            rng = self.rng(f"grid/{cell.name}")
+            a_sp = c.cfg.grid_avenue_spacing_m * float(rng.uniform(0.9, 1.1))
+            s_sp = c.cfg.grid_street_spacing_m * float(rng.uniform(0.9, 1.1))
+            angle = cell.angle + (0.0 if cell.name == "grid" else float(rng.uniform(-4.0, 4.0)))
             if cell.style == "riverside":
                 a_sp, s_sp = a_sp * 1.2, s_sp * 1.1
             elif cell.style == "train":
                 a_sp, s_sp = a_sp * 0.85, s_sp * 1.15
-            out += grid_streets(cell.polygon, cell.angle, a_sp, s_sp, cell.style, cell.keep_out)
+            out += grid_streets(cell.polygon, angle, a_sp, s_sp, cell.style, cell.keep_out)
             if cell.style in ("train", "riverside"):
-                out += alleys(cell.polygon, cell.angle, a_sp, cell.keep_out)
+                out += alleys(cell.polygon, angle, a_sp, cell.keep_out)
+        by_name = {cell.name: cell.polygon for cell in cells}
+        # whatever the layout, one street of each class the districts' patterns would give
+        self._ensure(out, "pedestrian", "roads_pedestrian", by_name["irregular"])
+        self._ensure(out, "secondary", "roads_secondary", by_name["val"])
+        self._ensure(out, "road", "roads_other", by_name["train_c"])
+        self._ensure(out, "unclassified", "roads_unclassified", by_name["train_w"])
         return out
+
+    @staticmethod
+    def _ensure(streets: list[Street], highway: str, category: str, cell: Polygon) -> None:
+        """Retag the residential street of ``cell`` nearest its centre if no street is ``highway``."""
+        if any(s.tags.get("highway") == highway for s in streets):
+            return
+        centre = cell.centroid
+        candidates = [
+            i
+            for i, s in enumerate(streets)
+            if s.tags.get("highway") == "residential" and cell.contains(s.line.centroid)
+        ]
+        if candidates:
+            i = min(candidates, key=lambda k: streets[k].line.distance(centre))
+            streets[i] = Street(streets[i].coords, {"highway": highway}, category)
 
     # ---- buildings ----
     def _height_class(self, style: str, rng: np.random.Generator) -> str:

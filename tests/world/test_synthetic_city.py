@@ -176,9 +176,10 @@ def test_one_street_pattern_everywhere(tmp_path, layout):
     angles = {
         round(float(bearing_deg(*(np.subtract(f.geometry.coords[-1], f.geometry.coords[0]))))) % 90 for f in streets
     }
-    # a grid everywhere has four angles (0, 8, 15, 29 degrees); crooked streets many
-    assert (len(angles) <= 4) == (layout == "grid")
+    # a grid everywhere has at most one angle per cell (seven cells); crooked streets have many
+    assert (len(angles) <= 7) == (layout == "grid")
     assert len(world.areas) == 5 and len(world.locations) > 500
+    assert {f.category for f in world.features} == set(range(len(CATEGORIES)))
 
 
 def test_write_synthetic_city_refuses_another_format(tmp_path):
