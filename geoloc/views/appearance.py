@@ -35,7 +35,7 @@ FACADE_MATERIALS: tuple[tuple[str, tuple[float, float, float], float, float], ..
     ("brown brick", (0.48, 0.33, 0.24), 2.0, 0.2),
     ("brownstone", (0.40, 0.28, 0.22), 1.5, 0.15),
     ("limestone", (0.72, 0.66, 0.54), 2.0, 0.10),
-    ("sandstone", (0.70, 0.56, 0.40), 1.0, 0.12),
+    ("sandstone", (0.64, 0.52, 0.38), 1.0, 0.12),
     ("concrete", (0.56, 0.56, 0.54), 2.0, 0.12),
     ("dark stone", (0.32, 0.31, 0.30), 1.0, 0.10),
     ("glass blue", (0.20, 0.30, 0.38), 1.2, 0.05),
@@ -43,7 +43,7 @@ FACADE_MATERIALS: tuple[tuple[str, tuple[float, float, float], float, float], ..
     ("terracotta", (0.64, 0.36, 0.26), 1.0, 0.15),
     ("sage render", (0.46, 0.50, 0.40), 0.6, 0.08),
     ("blue-grey render", (0.38, 0.44, 0.50), 0.6, 0.08),
-    ("ochre render", (0.70, 0.54, 0.30), 0.6, 0.08),
+    ("ochre render", (0.60, 0.46, 0.28), 0.6, 0.08),
 )
 GLASS_MATERIALS = (8, 9)
 ROOF = np.array([0.24, 0.23, 0.22])
@@ -66,8 +66,8 @@ for _m, _rgb, _tex, _patch in (
     (g.BACKGROUND, (0.45, 0.43, 0.39), 0.25, 0.25),
     (g.SIDEWALK, (0.58, 0.57, 0.54), 0.12, 0.10),
     (g.KERB, (0.66, 0.65, 0.62), 0.08, 0.05),
-    (g.ASPHALT, (0.29, 0.29, 0.30), 0.20, 0.18),
-    (g.SERVICE, (0.34, 0.34, 0.34), 0.20, 0.20),
+    (g.ASPHALT, (0.33, 0.33, 0.34), 0.20, 0.18),
+    (g.SERVICE, (0.38, 0.38, 0.38), 0.20, 0.20),
     (g.PAINT_WHITE, (0.82, 0.82, 0.78), 0.10, 0.12),
     (g.PAINT_YELLOW, (0.78, 0.60, 0.16), 0.10, 0.12),
     (g.GRASS, (0.27, 0.38, 0.15), 0.35, 0.25),
@@ -95,6 +95,7 @@ class Textures:
     clouds: np.ndarray
     leaves: np.ndarray
     table: np.ndarray  # (4096,) uniform draws for per-window variation
+    ground_texel_m: float = 0.09  # finer for larger panoramas, so the ground under the camera is not blocky
 
 
 @dataclass
@@ -164,57 +165,67 @@ def solid_looks(kind: np.ndarray, key: np.ndarray, seed: int) -> SolidLooks:
     return looks
 
 
+# Which pattern a solid kind gets painted with (cars share one; crowns and tree lines share one),
+# and the group of back faces (roofs, undersides) that get none.
+_GROUP = np.zeros(len(sk.KIND_NAMES), np.uint8)  # indexed by solid kind
+for _g, _kinds in enumerate([(sk.BUILDING,), (sk.TREELINE, sk.CROWN), (sk.SCAFFOLD,), (sk.CAR_BODY, sk.CAR_CABIN),
+                             (sk.TRUNK,), (sk.PEDESTRIAN,)]):
+    _GROUP[list(_kinds)] = _g
+_ROOF_GROUP = np.uint8(len(_GROUP))
+
+
 def _lambert(nx: np.ndarray, ny: np.ndarray, nz: np.ndarray | float, cond: Conditions) -> np.ndarray:
     s = cond.sun_vector().astype(np.float32)
     return np.maximum(nx * s[0] + ny * s[1] + nz * s[2], 0.0)
 
 
 def shade_solids(
-    kind: np.ndarray, looks: SolidLooks, solid: np.ndarray, nx: np.ndarray, ny: np.ndarray, back: np.ndarray,
-    z_top: np.ndarray, z_bottom: np.ndarray, owner: np.ndarray, u: np.ndarray, z: np.ndarray, depth: np.ndarray,
-    elevation: np.ndarray, cond: Conditions, tex: Textures,
+    kind: np.ndarray, looks: SolidLooks, solid: np.ndarray, hit_u: np.ndarray, nx: np.ndarray, ny: np.ndarray,
+    back: np.ndarray, z_top: np.ndarray, z_bottom: np.ndarray, owner: np.ndarray, z: np.ndarray,
+    depth: np.ndarray, elevation: np.ndarray, cond: Conditions, tex: Textures,
 ) -> np.ndarray:
     """Colours (P, 3) of P pixels that see solids.
 
-    Per hit (K ray hits): ``kind``, ``looks``, ``solid`` id, surface normal (``nx``, ``ny``), ``back``
-    (seen from inside: a roof or an underside), the span's ``z_top`` and ``z_bottom``. Per pixel:
-    ``owner`` its hit, facade coordinate ``u`` and height ``z`` (m) of the point seen, horizontal
-    ``depth``, the pixel's ``elevation`` (radians).
+    Per hit (K ray hits): ``kind``, ``looks``, ``solid`` id, surface coordinate ``hit_u`` (m along
+    the wall ring or around the circle), normal (``nx``, ``ny``), ``back`` (seen from inside: a roof
+    or an underside), the span's ``z_top`` and ``z_bottom``. Per pixel: ``owner`` its hit, height
+    ``z`` (m) of the point seen, horizontal ``depth``, the pixel's ``elevation`` (radians).
     """
     f32 = np.float32
-    # Light per hit: direct sun by the wall's normal plus sky light; roofs face up.
+    # Per hit: light (direct sun by the surface's normal plus sky light; roofs face up), the base
+    # colour, and the group whose pattern is painted on it.
     light_k = f32(cond.ambient) + f32(cond.direct) * _lambert(nx.astype(f32), ny.astype(f32), 0.0, cond)
-    up = f32(cond.ambient + cond.direct * max(cond.sun_vector()[2], 0.0))
     roof_k = back & np.isin(kind, (sk.BUILDING, sk.SCAFFOLD, sk.CAR_BODY, sk.CAR_CABIN))
-    light_k[roof_k] = up
+    light_k[roof_k] = f32(cond.ambient + cond.direct * max(cond.sun_vector()[2], 0.0))
     albedo_k = looks.colour.astype(f32)
-    roof_only = roof_k & (kind == sk.BUILDING)
-    albedo_k[roof_only] = ROOF
-    k = kind[owner]
+    albedo_k[roof_k & (kind == sk.BUILDING)] = ROOF
+    group_k = np.where(roof_k, _ROOF_GROUP, _GROUP[kind])
     colour = albedo_k[owner]
     light = light_k[owner]
+    group = group_k[owner]
 
-    b = np.flatnonzero((k == sk.BUILDING) & ~roof_k[owner])
+    b = np.flatnonzero(group == _GROUP[sk.BUILDING])
     if b.size:
-        _facade(colour, b, looks, owner[b], solid[owner[b]], u[b], z[b], z_top[owner[b]], depth[b], cond, tex)
-    under = np.flatnonzero(roof_k[owner] & (elevation > 0))
+        _facade(colour, b, looks, owner[b], solid[owner[b]], hit_u, z_top, z[b], depth[b], cond, tex)
+    under = np.flatnonzero((group == _ROOF_GROUP) & (elevation > 0))
     if under.size:  # above the camera a back face is an underside, in shadow
         light[under] = f32(cond.ambient * 0.6)
-    c = np.flatnonzero(((k == sk.CAR_BODY) | (k == sk.CAR_CABIN)) & ~roof_k[owner])
+    c = np.flatnonzero(group == _GROUP[sk.CAR_BODY])
     if c.size:
-        _car(colour, c, k[c], u[c], z[c], z_top[owner[c]])
-    p = np.flatnonzero(k == sk.PEDESTRIAN)
+        o = owner[c]
+        _car(colour, c, kind[o], hit_u[o], z[c], z_top[o])
+    p = np.flatnonzero(group == _GROUP[sk.PEDESTRIAN])
     if p.size:
         zz, o = z[p], owner[p]
         colour[p] = np.where((zz < 0.85)[:, None], looks.accent[o] * 0.6,
                              np.where((zz < z_top[o] - 0.25)[:, None], looks.colour[o], looks.glass[o] * 0.8))
-    t = np.flatnonzero(k == sk.TRUNK)
+    t = np.flatnonzero(group == _GROUP[sk.TRUNK])
     if t.size:
-        colour[t] *= (1.0 + (sample(tex.fine, u[t] * 3.1, z[t] * 3.1, 1.0) - 0.5))[:, None]
-    f = np.flatnonzero((k == sk.CROWN) | (k == sk.TREELINE))
+        colour[t] *= (1.0 + (sample(tex.fine, hit_u[owner[t]] * 3.1, z[t] * 3.1, 1.0) - 0.5))[:, None]
+    f = np.flatnonzero(group == _GROUP[sk.CROWN])
     if f.size:
         o = owner[f]
-        leaf = sample(tex.leaves, u[f] * 2.3 + solid[o] * 7.0, z[f] * 2.3, 1.0)
+        leaf = sample(tex.leaves, hit_u[o] * 2.3 + solid[o] * 7.0, z[f] * 2.3, 1.0)
         bottom, top = z_bottom[o].astype(f32), z_top[o].astype(f32)
         height_frac = np.clip((z[f] - bottom) / np.maximum(top - bottom, 0.5), 0.0, 1.0)
         colour[f] *= ((0.55 + 0.9 * leaf) * (0.8 + 0.35 * height_frac))[:, None]
@@ -222,10 +233,11 @@ def shade_solids(
         horiz = np.sqrt(np.maximum(1.0 - nz * nz, 0.0))
         light[f] = f32(cond.ambient * 0.85) + f32(cond.direct * 0.8) * _lambert(
             nx[o].astype(f32) * horiz, ny[o].astype(f32) * horiz, nz, cond)
-    s = np.flatnonzero(k == sk.SCAFFOLD)
+    s = np.flatnonzero(group == _GROUP[sk.SCAFFOLD])
     if s.size:
-        pipe = (np.mod(u[s], 2.1) < 0.09) | (np.mod(z[s], 2.0) < 0.08)
-        grain = sample(tex.fine, u[s] * 3.1, z[s] * 3.1, 1.0) - 0.5
+        us = hit_u[owner[s]].astype(f32)
+        pipe = (np.mod(us, 2.1) < 0.09) | (np.mod(z[s], 2.0) < 0.08)
+        grain = sample(tex.fine, us * 3.1, z[s] * 3.1, 1.0) - 0.5
         colour[s] = np.where(pipe[:, None], f32(0.55), colour[s] * (1.0 + 0.4 * grain)[:, None])
     tint = (f32(cond.sun_colour.mean()) * (0.92 + 0.08 * cond.sun_colour)).astype(f32)
     colour *= light[:, None] * tint[None, :]
@@ -233,50 +245,59 @@ def shade_solids(
 
 
 def _facade(colour: np.ndarray, idx: np.ndarray, looks: SolidLooks, owner: np.ndarray, solid: np.ndarray,
-            u: np.ndarray, z: np.ndarray, top: np.ndarray, depth: np.ndarray, cond: Conditions, tex: Textures
-            ) -> None:
-    """Paint facade pixels ``idx`` of ``colour`` (their base colour) in place: texture, windows, shops."""
+            hit_u: np.ndarray, hit_top: np.ndarray, z: np.ndarray, depth: np.ndarray, cond: Conditions,
+            tex: Textures) -> None:
+    """Paint facade pixels ``idx`` of ``colour`` (their base colour) in place: texture, windows, shops.
+
+    ``looks``, ``hit_u`` (ring coordinate) and ``hit_top`` are per hit (K,); ``owner`` (F,) the
+    pixels' hits. What depends on the hit only (the window column the ray meets, the storey grid)
+    is worked out per hit, the rest per pixel.
+    """
     f32 = np.float32
+    # Per hit.
+    style = looks.style
+    cu = hit_u / looks.pitch
+    column = np.floor(cu)
+    ww = np.where(style == 1, 0.92, np.where(style == 2, 0.94, looks.window_w))
+    in_column = (np.abs(cu - column - 0.5) < ww * 0.5) & (style != 3)
+    ground_h = looks.ground_h.astype(f32)
+    shop = looks.shop & (hit_top > ground_h + 2.0)
+    start = np.where(shop, ground_h, 0.6).astype(f32)
+    inv_floor = (1.0 / looks.floor_h).astype(f32)
+    half_h = (np.where(style == 2, 0.9, looks.window_h) * 0.5).astype(f32)
+    top = hit_top.astype(f32)[owner]
+    # Per pixel.
+    u = hit_u.astype(f32)[owner]
     far = np.clip(depth * f32(1.0 / 60.0), 0.0, 1.0)  # beyond ~60 m the grain would only alias
     brick = sample(tex.fine, u * 9.0, z * 13.0, 1.0) - 0.5
-    colour[idx] *= (1.0 + looks.texture[owner].astype(f32) * brick * (1.6 - far))[:, None]
-    style = looks.style[owner]
-    pitch, floor_h, ground_h = looks.pitch[owner], looks.floor_h[owner], looks.ground_h[owner]
-    shop = looks.shop[owner] & (top > ground_h + 2.0)
-    start = np.where(shop, ground_h, 0.6)
-    cu = u / pitch
-    col = np.floor(cu)
-    cz = (z - start) / floor_h
+    colour[idx] *= (1.0 + looks.texture.astype(f32)[owner] * brick * (1.6 - far))[:, None]
+    cz = (z - start[owner]) * inv_floor[owner]
     row = np.floor(cz)
-    ww = np.where(style == 1, 0.92, np.where(style == 2, 0.94, looks.window_w[owner]))
-    wh = np.where(style == 2, 0.9, looks.window_h[owner])
-    in_window = (np.abs(cu - col - 0.5) < ww * 0.5) & (np.abs(cz - row - 0.55) < wh * 0.5)
-    in_window &= (z > start) & (z < top - 0.9) & (style != 3)
-    w = np.flatnonzero(in_window)
+    w = np.flatnonzero(in_column[owner] & (np.abs(cz - row - 0.55) < half_h[owner]) & (cz > 0) & (z < top - 0.9))
     if w.size:
-        ids = (solid[w] * 7919 + row[w].astype(np.int64) * 131 + col[w].astype(np.int64)) & 4095
+        ow = owner[w]
+        ids = (solid[w] * 7919 + row[w].astype(np.int64) * 131 + column[ow].astype(np.int64)) & 4095
         pane = tex.table[ids]
         sky_tint = (cond.horizon * 0.55 + cond.zenith * 0.45).astype(f32)
-        glass = looks.glass[owner[w]].astype(f32) * (0.7 + 0.6 * pane)[:, None] + sky_tint[None, :] * (
+        glass = looks.glass.astype(f32)[ow] * (0.7 + 0.6 * pane)[:, None] + sky_tint[None, :] * (
             0.075 + 0.175 * pane)[:, None]
-        lit = pane > 1.0 - cond.warm_windows
-        glass[lit] = (0.95, 0.78, 0.48)
+        glass[pane > 1.0 - cond.warm_windows] = (0.95, 0.78, 0.48)
         colour[idx[w]] = glass
     # Shop fronts: glazing between a plinth and a sign band, mullions every 2.5 m.
-    ground = np.flatnonzero(shop & (z < ground_h))
+    ground = np.flatnonzero(shop[owner] & (z < ground_h[owner]))
     if ground.size:
-        gz, gu, gh = z[ground], u[ground], ground_h[ground]
+        gz, gu, gh = z[ground], u[ground], ground_h[owner[ground]]
         shop_id = (solid[ground] * 31 + np.floor(gu / 7.5).astype(np.int64)) & 4095
         sign = (gz > gh - 0.85) & (gz < gh - 0.2)
         window = (gz > 0.45) & (gz < gh - 1.0) & (np.mod(gu, 2.5) > 0.12)
         shade = tex.table[shop_id]
         sign_colour = np.stack([tex.table[(shop_id + 1) & 4095], tex.table[(shop_id + 2) & 4095],
                                 tex.table[(shop_id + 3) & 4095]], axis=1) * 0.8 + 0.1
-        glazing = looks.glass[owner[ground]] * (0.6 + 0.6 * shade[:, None]) + 0.05
+        glazing = looks.glass.astype(f32)[owner[ground]] * (0.6 + 0.6 * shade[:, None]) + 0.05
         colour[idx[ground]] = np.where(window[:, None], glazing,
                                        np.where(sign[:, None], sign_colour, colour[idx[ground]] * 0.8))
     parapet = np.flatnonzero(z > top - 0.5)
-    colour[idx[parapet]] *= np.float32(0.82)
+    colour[idx[parapet]] *= f32(0.82)
 
 
 def _car(colour: np.ndarray, idx: np.ndarray, kind: np.ndarray, u: np.ndarray, z: np.ndarray, top: np.ndarray
@@ -293,23 +314,27 @@ def shade_ground(
 ) -> np.ndarray:
     """Colours (G, 3) of G ground pixels: their ``material``, ground point (``x``, ``y``), horizontal
     ``depth`` and, for water, the sky colour it mirrors (``reflection`` (G, 3))."""
-    base = GROUND_BASE[material]
-    near = np.clip(1.0 - depth / 35.0, 0.0, 1.0)  # fine texture fades out where it would alias
-    fine = sample(tex.fine, x, y, 0.09) - 0.5
-    coarse = sample(tex.coarse, x, y, 1.6) - 0.5
-    m = 1.0 + GROUND_TEXTURE[material] * fine * near * 2.0 + GROUND_PATCH[material] * coarse * 1.6
-    colour = base * m[:, None]
-    # Sidewalk slabs: joints every 1.5 m along the world axes.
-    slab = material == g.SIDEWALK
-    if np.any(slab):
-        jx, jy = np.mod(x[slab], 1.5), np.mod(y[slab], 1.5)
-        joint = ((jx < 0.05) | (jy < 0.05)) & (depth[slab] < 15.0)
-        colour[np.flatnonzero(slab)[joint]] *= 0.78
-    water = material == g.WATER
-    if np.any(water):
-        ripple = sample(tex.fine, x[water] * 0.5, y[water] * 2.0, 0.2)
-        colour[water] = colour[water] * 0.8 + reflection[water] * (0.30 + 0.15 * ripple[:, None])
+    f32 = np.float32
     up = cond.ambient + cond.direct * max(cond.sun_vector()[2], 0.0)
-    light = np.full(material.shape[0], up, np.float32)
-    light[water] = 0.9  # a mirror is lit by what it mirrors
-    return colour * (light * cond.sun_colour.mean())[:, None] * (0.92 + 0.08 * cond.sun_colour[None, :])
+    tint = (cond.sun_colour.mean() * (0.92 + 0.08 * cond.sun_colour)).astype(f32)
+    lit = GROUND_BASE * (f32(up) * tint)[None, :]
+    lit[g.WATER] = GROUND_BASE[g.WATER] * 0.9 * 0.8  # a mirror is lit by what it mirrors
+    colour = lit[material]
+    m = 1.0 + GROUND_PATCH[material] * f32(1.6) * (sample(tex.coarse, x, y, 1.6) - 0.5)
+    # Fine texture only near the camera: farther it would only alias.
+    near = np.flatnonzero(depth < 35.0)
+    if near.size:
+        xn, yn, dn = x[near], y[near], depth[near]
+        fine = sample(tex.fine, xn, yn, tex.ground_texel_m) - 0.5
+        m[near] += GROUND_TEXTURE[material[near]] * fine * (2.0 - dn * f32(2.0 / 35.0))
+        # Sidewalk slabs: joints every 1.5 m along the world axes.
+        slab = np.flatnonzero((material[near] == g.SIDEWALK) & (dn < 15.0))
+        if slab.size:
+            joint = (np.mod(xn[slab], 1.5) < 0.05) | (np.mod(yn[slab], 1.5) < 0.05)
+            m[near[slab[joint]]] *= f32(0.78)
+    colour *= m[:, None]
+    water = np.flatnonzero(material == g.WATER)
+    if water.size:
+        ripple = sample(tex.fine, x[water] * 0.5, y[water] * 2.0, 0.2)
+        colour[water] += reflection[water] * (0.30 + 0.15 * ripple[:, None]) * (0.9 * tint)[None, :]
+    return colour

@@ -21,6 +21,7 @@ class GapConfig:
 
     heading_noise_deg: float = 3.0
     position_noise_m: float = 1.0
+    lane_offset_m: float = 1.5
     parked_cars: float = 0.4
     pedestrians: float = 0.08
     street_trees: float = 0.5
@@ -86,9 +87,11 @@ class ViewsConfig:
         for key in ("camera_height_m", "view_range_m", "object_range_m", "ground_range_m", "ground_cell_m"):
             if getattr(self, key) <= 0:
                 raise InputError(f"{prefix}.{key} must be positive, got {getattr(self, key)}")
+        if self.ground_chunk_cells < 8 or self.ground_chunk_cells & (self.ground_chunk_cells - 1):
+            raise InputError(f"{prefix}.ground_chunk_cells must be a power of two >= 8, got {self.ground_chunk_cells}")
         for f in fields(GapConfig):
             value = getattr(self.gap, f.name)
-            if value < 0 or (f.name not in ("heading_noise_deg", "position_noise_m") and value > 1):
+            if value < 0 or (f.name not in ("heading_noise_deg", "position_noise_m", "lane_offset_m") and value > 1):
                 raise InputError(f"{prefix}.gap.{f.name} out of range: {value}")
         a = self.appearance
         for key in ("hours", "days", "blur_deg"):

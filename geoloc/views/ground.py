@@ -124,11 +124,14 @@ class GroundRaster:
 
     def __init__(self, layers: list[_Layer], bounds: tuple[float, float, float, float], cell_m: float,
                  chunk_cells: int) -> None:
-        if cell_m <= 0 or chunk_cells < 8:
-            raise ValueError(f"ground raster needs cell_m > 0 and chunk_cells >= 8, got {cell_m}, {chunk_cells}")
+        if cell_m <= 0 or chunk_cells < 8 or chunk_cells & (chunk_cells - 1):
+            raise ValueError(
+                f"ground raster needs cell_m > 0 and chunk_cells a power of two >= 8, got {cell_m}, {chunk_cells}")
         self.layers = layers
         self.cell = float(cell_m)
         self.n = int(chunk_cells)
+        self.shift = self.n.bit_length() - 1
+        self.mask = self.n - 1
         self.chunk_m = self.cell * self.n
         self.x0, self.y0 = float(bounds[0]), float(bounds[1])
         self.nx = max(1, int(np.ceil((bounds[2] - self.x0) / self.chunk_m)))
@@ -157,15 +160,17 @@ class GroundRaster:
 
     def lookup(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Material at world points (built chunks only; callers ``prepare`` first). (N,) -> (N,) uint8."""
-        ix = np.floor((x - self.x0) / self.cell).astype(np.int64)
-        iy = np.floor((y - self.y0) / self.cell).astype(np.int64)
-        cx, cy = ix // self.n, iy // self.n
-        inside = (cx >= 0) & (cx < self.nx) & (cy >= 0) & (cy < self.ny)
-        slot = np.full(x.shape, -1, np.int64)
-        slot[inside] = self.slot[cy[inside], cx[inside]]
-        out = np.full(x.shape, BACKGROUND, np.uint8)
-        ok = slot >= 0
-        out[ok] = self.store[slot[ok], iy[ok] % self.n, ix[ok] % self.n]
+        inv = 1.0 / self.cell
+        fx = (np.asarray(x, np.float64) - self.x0) * inv
+        fy = (np.asarray(y, np.float64) - self.y0) * inv
+        inside = (fx >= 0) & (fx < self.nx * self.n) & (fy >= 0) & (fy < self.ny * self.n)
+        # Clipped first, so every index below is valid; points outside are masked at the end.
+        ix = np.clip(fx, 0, self.nx * self.n - 1).astype(np.int64)
+        iy = np.clip(fy, 0, self.ny * self.n - 1).astype(np.int64)
+        slot = self.slot[iy >> self.shift, ix >> self.shift].astype(np.int64)
+        cell = (np.maximum(slot, 0) << (2 * self.shift)) + ((iy & self.mask) << self.shift) + (ix & self.mask)
+        out = self.store.reshape(-1)[cell]
+        out[~inside | (slot < 0)] = BACKGROUND
         return out
 
     def _build(self, cy: int, cx: int) -> None:
@@ -207,7 +212,7 @@ class GroundRaster:
         self.used += 1
 
     def _pixels(self, coords: np.ndarray, x0: float, y0: float) -> list[tuple[float, float]]:
-        # Pillow's pixel (i, j) is centred on integer coordinates; raster row j grows northwards.
-        u = (coords[:, 0] - x0) / self.cell - 0.5
-        v = (coords[:, 1] - y0) / self.cell - 0.5
+        # Pillow truncates coordinates: pixel i covers [i, i + 1), like the cell lookup; row j grows northwards.
+        u = (coords[:, 0] - x0) / self.cell
+        v = (coords[:, 1] - y0) / self.cell
         return list(zip(u.tolist(), v.tolist(), strict=True))

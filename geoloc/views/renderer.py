@@ -71,7 +71,7 @@ class PanoramaRenderer:
         self.textures = Textures(
             fine=fractal_noise(256, 1.2, rng), coarse=fractal_noise(256, 2.2, rng),
             clouds=fractal_noise(512, 2.6, rng), leaves=fractal_noise(256, 0.9, rng),
-            table=rng.random(4096).astype(np.float32),
+            table=rng.random(4096).astype(np.float32), ground_texel_m=max(0.03, 0.09 * 448.0 / c.width),
         )
         # Sensor noise: a bank of normals (int16 grey levels) cut at a random offset per panorama.
         noise = rng.standard_normal((2 * c.height, 2 * c.width, 3)) * (c.appearance.sensor_noise * 255.0)
@@ -80,6 +80,7 @@ class PanoramaRenderer:
         self.rows = np.tile(np.arange(c.height, dtype=np.int32), c.width)
         self.cols = np.repeat(np.arange(c.width, dtype=np.int32), c.height)
         self.elevation32 = self.elevation.astype(np.float32)
+        self.column_offset = (np.arange(c.width) + 0.5) / c.width * 360.0 - 180.0  # azimuth from the heading
         self.tan_elevation32 = self.tan_elevation.astype(np.float32)
 
     # --- poses -------------------------------------------------------------------------------
@@ -95,19 +96,25 @@ class PanoramaRenderer:
         return Camera(float(loc.xy[i, 0]), float(loc.xy[i, 1]), self.cfg.camera_height_m, float(loc.heading[i]))
 
     def camera(self, i: int, rng: np.random.Generator | None = None) -> Camera:
-        """The camera of location i with the configured heading and position noise."""
+        """The camera of location i: in its lane (``lane_offset_m`` to the right of the heading, where
+        a survey car drives, not on the mapped centre line), with heading and position noise."""
         exact = self.exact_camera(i)
         rng = rng if rng is not None else self.streams(i)[POSE]
         d = rng.standard_normal(3)
         gap = self.cfg.gap
-        return Camera(exact.x + gap.position_noise_m * d[0], exact.y + gap.position_noise_m * d[1], exact.height,
-                      float(np.mod(exact.heading + gap.heading_noise_deg * d[2], 360.0)))
+        h = np.deg2rad(exact.heading)
+        x = exact.x + gap.lane_offset_m * np.cos(h) + gap.position_noise_m * d[0]
+        y = exact.y - gap.lane_offset_m * np.sin(h) + gap.position_noise_m * d[1]
+        heading = float(np.mod(exact.heading + gap.heading_noise_deg * d[2], 360.0))
+        return Camera(float(x), float(y), exact.height, heading)
 
     def prepare_ground(self, indices: np.ndarray | None = None) -> None:
         """Build the ground raster around locations (all when None): before forking, to share it."""
         xy = self.world.locations.xy if indices is None else self.world.locations.xy[np.asarray(indices)]
         if len(xy):
-            self.scene.ground.prepare(xy, self.cfg.ground_range_m + 2.0 * self.cfg.gap.position_noise_m + 1.0)
+            gap = self.cfg.gap
+            reach = self.cfg.ground_range_m + gap.lane_offset_m + 4.0 * gap.position_noise_m + 1.0
+            self.scene.ground.prepare(xy, reach)
 
     # --- rendering ---------------------------------------------------------------------------
     def trace(self, i: int) -> Trace:
@@ -183,10 +190,10 @@ class PanoramaRenderer:
         hits = trace.hits
         hit, depth = trace.hit_cm, trace.depth_cm
         rows, cols = self.rows, self.cols
-        image = np.empty((H * W, 3), np.float32)
-        bearing = np.arctan2(dirs[:, 0], dirs[:, 1]).astype(np.float32)
-        origin = np.array([cam.x, cam.y])
+        image = np.empty((W * H, 3), np.uint8)  # column-major, like the trace
+        gain = np.float32(cond.exposure * 255.0)
         finite = np.isfinite(depth)
+        sky = None
 
         haze = cond.haze.astype(np.float32)[None, :]
         fog_scale = np.float32(-1.0 / cond.visibility_m)
@@ -198,10 +205,11 @@ class PanoramaRenderer:
             d = depth[p]
             z = np.float32(cam.height) + d * self.tan_elevation32[r]
             colour = shade_solids(
-                kind, looks, hits.solid, hits.nx, hits.ny, hits.back, hits.z_hi, hits.z_lo,
-                k, hits.u[k].astype(np.float32), z, d, self.elevation32[r], cond, self.textures,
+                kind, looks, hits.solid, hits.u, hits.nx, hits.ny, hits.back, hits.z_hi, hits.z_lo,
+                k, z, d, self.elevation32[r], cond, self.textures,
             )
-            image[p] = colour + (haze - colour) * (1.0 - np.exp(d * fog_scale))[:, None]
+            colour += (haze - colour) * (1.0 - np.exp(d * fog_scale))[:, None]
+            image[p] = _quantise(colour, gain)
         gp = np.flatnonzero((hit < 0) & finite)
         if gp.size:
             d = depth[gp]
@@ -210,16 +218,36 @@ class PanoramaRenderer:
             water = np.flatnonzero(material == WATER)
             if water.size:
                 w = gp[water]
-                reflection[water] = sky_colour(-self.elevation32[rows[w]], bearing[cols[w]], cond, origin,
-                                               self.textures.clouds)
+                sky = self._sky_dome(cam, cond) if sky is None else sky
+                reflection[water] = self._sky_lookup(sky, H - 1 - rows[w], cols[w], cam.heading)
             colour = shade_ground(material, gx, gy, d, reflection, cond, self.textures)
-            image[gp] = colour + (haze - colour) * (1.0 - np.exp(d * fog_scale))[:, None]
+            colour += (haze - colour) * (1.0 - np.exp(d * fog_scale))[:, None]
+            image[gp] = _quantise(colour, gain)
         sp = np.flatnonzero(~finite)
         if sp.size:
-            image[sp] = sky_colour(self.elevation32[rows[sp]], bearing[cols[sp]], cond, origin, self.textures.clouds)
-        # Column-major (W, H, 3) to the panorama's (H, W, 3), quantised once.
-        scaled = np.clip(image.reshape(W, H, 3) * np.float32(cond.exposure * 255.0), 0.0, 255.0).astype(np.uint8)
-        return self._camera_effects(np.ascontiguousarray(scaled.transpose(1, 0, 2)), cond, sensor)
+            sky = self._sky_dome(cam, cond) if sky is None else sky
+            image[sp] = _quantise(self._sky_lookup(sky, rows[sp], cols[sp], cam.heading), gain)
+        # Column-major (W, H, 3) to the panorama's (H, W, 3).
+        return self._camera_effects(np.ascontiguousarray(image.reshape(W, H, 3).transpose(1, 0, 2)), cond, sensor)
+
+    def _sky_dome(self, cam: Camera, cond: Conditions) -> np.ndarray:
+        """The upper hemisphere at half resolution, on a grid fixed to north (so it turns exactly with
+        the heading): (ceil(H / 4), W / 2, 3) float32, row i = rows 2i, 2i + 1, column j = bearings
+        [j, j + 1) * 720 / W degrees."""
+        H, W = self.height, self.width
+        n_rows = (H // 2 + 1) // 2
+        elevation = np.deg2rad(90.0 - (2.0 * np.arange(n_rows) + 1.0) / H * 180.0).astype(np.float32)
+        bearing = np.deg2rad((np.arange(W // 2) + 0.5) * 720.0 / W).astype(np.float32)
+        el, az = np.meshgrid(elevation, bearing, indexing="ij")
+        colour = sky_colour(el.ravel(), az.ravel(), cond, np.array([cam.x, cam.y]), self.textures.clouds)
+        return colour.reshape(n_rows, W // 2, 3)
+
+    def _sky_lookup(self, sky: np.ndarray, rows: np.ndarray, cols: np.ndarray, heading: float) -> np.ndarray:
+        """Sky colours (N, 3) of pixels (rows, cols) above the horizon, from ``_sky_dome``."""
+        step = 720.0 / self.width
+        bearing = np.mod(heading + (self.column_offset[cols]), 360.0)
+        j = np.minimum((bearing / step).astype(np.int64), sky.shape[1] - 1)
+        return sky[np.minimum(rows // 2, sky.shape[0] - 1), j]
 
     def _ground_points(self, cam: Camera, dirs: np.ndarray, pixels: np.ndarray, d: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -270,6 +298,13 @@ class PanoramaRenderer:
             noisy = out.astype(np.int16) + self.noise_bank[oy:oy + H, ox:ox + W]
             out = np.clip(noisy, 0, 255).astype(np.uint8)
         return np.ascontiguousarray(out)
+
+
+def _quantise(colour: np.ndarray, gain: np.float32) -> np.ndarray:
+    """Linear colours (N, 3) in [0, 1] times the exposure ``gain`` -> (N, 3) uint8."""
+    colour *= gain
+    np.clip(colour, 0.0, 255.0, out=colour)
+    return colour.astype(np.uint8)
 
 
 def lens_blur(image: np.ndarray, sigma: float) -> np.ndarray:

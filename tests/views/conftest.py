@@ -17,8 +17,8 @@ PROJECTION = LocalProjection(40.75, -73.99)
 
 # Every knob of the map/world gap at zero, and no camera artefacts: the exact geometry.
 NOISE_FREE = {
-    "gap": {"heading_noise_deg": 0.0, "position_noise_m": 0.0, "parked_cars": 0.0, "pedestrians": 0.0,
-            "street_trees": 0.0, "scaffolding": 0.0},
+    "gap": {"heading_noise_deg": 0.0, "position_noise_m": 0.0, "lane_offset_m": 0.0, "parked_cars": 0.0,
+            "pedestrians": 0.0, "street_trees": 0.0, "scaffolding": 0.0},
     "appearance": {"sensor_noise": 0.0, "blur_deg": [0.0, 0.0]},
 }
 
@@ -57,7 +57,8 @@ def _views_cfg(**overrides) -> dict:
 @pytest.fixture
 def street_world() -> World:
     """A small district: a two-way avenue running north at x = 0 crossed by a street at y = 100,
-    buildings on both sides, a park, a pond and a wood; three locations on the avenue."""
+    buildings on both sides, a park with a footway, a pond and a wood; four locations on the avenue
+    and one on the park's footway."""
     from shapely.geometry import LineString
 
     f = [
@@ -73,7 +74,8 @@ def street_world() -> World:
         (-60, 110, -47, 130, 12.0), (12, 110, 28, 118, 9.0), (-40, 62, -12, 92, 24.0),
     ]):
         f.append(_building(f"way/b{k}", x0, y0, x1, y1, h))
-    return _make_world(f, [(0.0, 0.0), (0.0, 50.0), (0.0, 95.0)], [0.0, 0.0, 180.0])
+    return _make_world(f, [(0.0, 0.0), (0.0, 50.0), (0.0, 95.0), (0.0, -60.0), (-70.0, -38.0)],
+                       [0.0, 0.0, 180.0, 90.0, 300.0])
 
 
 @pytest.fixture

@@ -10,8 +10,8 @@ import pytest
 from geoloc.views import solids as sk
 from geoloc.views.renderer import LIGHT, PEOPLE, SENSOR, PanoramaRenderer
 
-GAP_KNOBS = {"heading_noise_deg": 3.0, "position_noise_m": 1.5, "parked_cars": 1.0, "pedestrians": 1.0,
-             "street_trees": 1.0, "scaffolding": 1.0}
+GAP_KNOBS = {"heading_noise_deg": 3.0, "position_noise_m": 1.5, "lane_offset_m": 1.5, "parked_cars": 1.0,
+             "pedestrians": 1.0, "street_trees": 1.0, "scaffolding": 1.0}
 ZERO_GAP = {k: 0.0 for k in GAP_KNOBS}
 
 
@@ -63,16 +63,20 @@ def test_every_gap_knob_changes_the_render(street_world, knob):
     r = PanoramaRenderer(street_world, {"gap": {**ZERO_GAP, knob: GAP_KNOBS[knob]}})
     changed = [not np.array_equal(base.render(i), r.render(i)) for i in range(len(street_world.locations))]
     assert any(changed)
-    if knob in ("heading_noise_deg", "position_noise_m"):
+    if knob in ("heading_noise_deg", "position_noise_m", "lane_offset_m"):
         assert all(changed)
         moved = [r.camera(i) for i in range(3)]
         exact = [r.exact_camera(i) for i in range(3)]
         if knob == "heading_noise_deg":
             d = [abs((m.heading - e.heading + 180) % 360 - 180) for m, e in zip(moved, exact, strict=True)]
             assert 0 < max(d) < 4 * GAP_KNOBS[knob]
-        else:
+        elif knob == "position_noise_m":
             d = [np.hypot(m.x - e.x, m.y - e.y) for m, e in zip(moved, exact, strict=True)]
             assert 0 < max(d) < 4 * np.sqrt(2) * GAP_KNOBS[knob]
+        else:  # in the lane: lane_offset_m to the right of the heading
+            for m, e in zip(moved, exact, strict=True):
+                h = np.deg2rad(e.heading)
+                np.testing.assert_allclose([m.x - e.x, m.y - e.y], [1.5 * np.cos(h), -1.5 * np.sin(h)], atol=1e-9)
 
 
 def test_pedestrians_are_drawn_from_the_panoramas_own_stream(street_world):
