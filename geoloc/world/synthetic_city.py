@@ -302,7 +302,7 @@ class _City:
         y0 = c.y_s + 0.75 * (c.yb - c.y_s)
         out.append(
             Street(
-                np.array([[c.x_mw - 7.0, y0], [c.x_mw - 16.0, y0 - 40.0], [c.x_e - o, y0 - 60.0]]),
+                np.array([[c.x_mw - 7.0, y0], [c.x_mw - 16.0, y0 - 40.0], [c.x_e, y0 - 60.0]]),
                 link,
                 "roads_motorway",
             )
@@ -310,7 +310,7 @@ class _City:
         y1 = c.y_s + 0.3 * (c.yb - c.y_s)
         out.append(
             Street(
-                np.array([[c.x_e - o, y1 + 60.0], [c.x_mw - 16.0, y1 + 20.0], [c.x_mw - 7.0, y1]]),
+                np.array([[c.x_e, y1 + 60.0], [c.x_mw - 16.0, y1 + 20.0], [c.x_mw - 7.0, y1]]),
                 link,
                 "roads_motorway",
             )

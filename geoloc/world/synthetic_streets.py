@@ -219,12 +219,13 @@ def _points(geom: BaseGeometry) -> list[tuple[float, float]]:
     return [p for g in geom.geoms for p in _points(g)]
 
 
-def node_streets(streets: list[Street], stub_m: float = OVERSHOOT_M + 1.5, snap_m: float = 0.5) -> list[Street]:
+def node_streets(streets: list[Street], stub_m: float = 25.0, snap_m: float = 0.5) -> list[Street]:
     """Insert a shared vertex at every crossing of two same-layer streets and cut the end stubs.
 
     A crossing point is computed once per pair and inserted into both streets, so both carry the
     identical coordinates; vertices closer than ``snap_m`` to a junction are dropped; an end
-    shorter than ``stub_m`` beyond the first (last) junction is cut off. Streets shorter than
+    shorter than ``stub_m`` beyond the first (last) junction is cut off (a street drawn
+    ``OVERSHOOT_M`` past a road it meets at a slant runs up to 3 / cos(angle) metres past it). Streets shorter than
     ``MIN_STREET_M`` afterwards are dropped.
     """
     lines = [s.line for s in streets]
@@ -250,7 +251,9 @@ def node_streets(streets: list[Street], stub_m: float = OVERSHOOT_M + 1.5, snap_
             if merged and e[0] - merged[-1][0] < snap_m:
                 if e[2] and not merged[-1][2]:
                     merged[-1] = e  # a junction replaces a plain vertex next to it
-                continue
+                    continue
+                if not e[2] or e[0] - merged[-1][0] < 0.01:
+                    continue  # a plain vertex next to a junction, or the same junction twice
             merged.append(e)
         flags = [e[2] for e in merged]
         if any(flags):
