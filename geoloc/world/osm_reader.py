@@ -21,6 +21,7 @@ warnings. Bad input, and what happens to it:
   (keeping its polygonal part) with a warning; **a degenerate polygon or line** (fewer than three
   distinct corners, no area, one distinct node): skipped with a warning; a multipolygon that
   libosmium cannot assemble (missing members, open rings): skipped with a warning;
+- **negative ids** (unsaved JOSM objects; pyosmium keeps no locations for them): ``InputError``;
 - **polygon tags on an unclosed way**: skipped with a warning; **unknown highway values**: counted
   in one warning per value.
 
@@ -204,6 +205,11 @@ def _main_pass(path: Path, log: WarningLog, check_order: bool, unknown: Counter,
         if not count & 0xFFFF:
             bar.update(0x10000)
         kind = obj.type_str()
+        if obj.id < 0 and kind in rank:
+            raise InputError(
+                f"{path}: {['node', 'way', 'relation'][rank[kind]]}/{obj.id} has a negative id (an unsaved JOSM "
+                "object); renumber the file first, e.g. `osmium renumber`"
+            )
         if check_order and kind in rank:
             key = (rank[kind], obj.id)
             if key <= last:

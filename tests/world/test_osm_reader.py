@@ -400,7 +400,7 @@ def test_a_file_without_bounds_is_centred_on_its_nodes(write_osm):
     assert (e.projection.lat0, e.projection.lon0) == pytest.approx((0.005, 0.005))
 
 
-def test_negative_heights_and_ids_in_a_pbf_written_by_osmium(tmp_path):
+def test_a_negative_height_in_a_pbf_written_by_osmium(tmp_path):
     path = tmp_path / "w.osm.pbf"
     with osmium.SimpleWriter(str(path)) as w:
         for i, (lon, lat) in enumerate([(0.001, 0.001), (0.002, 0.001), (0.002, 0.002), (0.001, 0.002)], 1):
@@ -412,3 +412,14 @@ def test_negative_heights_and_ids_in_a_pbf_written_by_osmium(tmp_path):
     e = _read(path)
     f = _features(e)
     assert f["way/1"].height > 0 and any("way/1" in m and "'-3'" in m for m in e.warnings.messages())
+
+
+def test_negative_ids_are_an_input_error(tmp_path):
+    path = tmp_path / "josm.osm"
+    path.write_text(
+        "<?xml version='1.0' encoding='UTF-8'?>\n<osm version='0.6' generator='JOSM'>\n"
+        "<node id='-1' lat='0.001' lon='0.001'/><node id='-2' lat='0.001' lon='0.002'/>\n"
+        "<way id='-3'><nd ref='-1'/><nd ref='-2'/><tag k='highway' v='residential'/></way>\n</osm>\n"
+    )
+    with pytest.raises(InputError, match=r"josm\.osm: node/-1 has a negative id"):
+        read_osm(path, HeightRules())
