@@ -14,8 +14,13 @@ from __future__ import annotations
 import numpy as np
 
 
+def rows(points: np.ndarray) -> np.ndarray:
+    """(N, D) embeddings as C-contiguous float64, the layout ``l2_pairs`` reads."""
+    return np.ascontiguousarray(points, dtype=np.float64)
+
+
 def transposed(points: np.ndarray) -> np.ndarray:
-    """(N, D) embeddings -> (D, N) contiguous float64, the layout both kernels read."""
+    """(N, D) embeddings -> (D, N) contiguous float64, the layout ``l2_matrix`` reads."""
     return np.ascontiguousarray(np.asarray(points, dtype=np.float64).T)
 
 
@@ -48,24 +53,25 @@ def l2_matrix(points_t: np.ndarray, queries: np.ndarray, out: np.ndarray | None 
 
 
 def l2_pairs(
-    points_t: np.ndarray, point_ids: np.ndarray, queries_t: np.ndarray, query_ids: np.ndarray, squared: bool = False
+    points: np.ndarray, point_ids: np.ndarray, queries: np.ndarray, query_ids: np.ndarray, squared: bool = False
 ) -> np.ndarray:
     """Distances of given (point, query) pairs.
 
-    points_t: (D, N), queries_t: (D, Q) from ``transposed``; point_ids, query_ids: (n,) indices.
+    points: (N, D), queries: (Q, D), float64 C-contiguous; point_ids, query_ids: (n,) indices.
     Returns (n,) float64, bit-identical to the matching entries of ``l2_matrix`` (their squares,
-    before the square root, with ``squared``).
+    before the square root, with ``squared``). Rows are gathered whole: one or two cache lines per
+    pair instead of D scattered reads.
     """
-    dims = points_t.shape[0]
+    dims = points.shape[1]
     out = np.empty(len(point_ids))
     step = max(1, _BLOCK // max(dims, 1))
     for lo in range(0, len(point_ids), step):
         hi = min(lo + step, len(point_ids))
-        diff = np.take(points_t, point_ids[lo:hi], axis=1)
-        np.subtract(diff, np.take(queries_t, query_ids[lo:hi], axis=1), out=diff)
+        diff = np.take(points, point_ids[lo:hi], axis=0)
+        np.subtract(diff, np.take(queries, query_ids[lo:hi], axis=0), out=diff)
         np.multiply(diff, diff, out=diff)
         acc = out[lo:hi]
-        acc[...] = diff[0]
+        acc[...] = diff[:, 0]
         for k in range(1, dims):
-            np.add(acc, diff[k], out=acc)
+            np.add(acc, diff[:, k], out=acc)
     return out if squared else np.sqrt(out, out=out)

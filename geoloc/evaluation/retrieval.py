@@ -33,12 +33,12 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from geoloc.errors import InputError
-from geoloc.evaluation.distances import l2_pairs, transposed
+from geoloc.evaluation.distances import l2_pairs, rows
 from geoloc.evaluation.search import SearchConfig, build_index, search
 
 _EPS32 = float(np.finfo(np.float32).eps)
 # Result entries (queries x k) handled per chunk, so that a top-1 % search of 1M maps stays small.
-_CHUNK_ENTRIES = 1 << 23
+_CHUNK_ENTRIES = 1 << 24
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ def top_percent_k(num_maps: int, percent: float) -> int:
 def _squared_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Exact float64 squared distances of rows a[i], b[i] (n, D): the same bits for the same pair."""
     ids = np.arange(len(a))
-    return l2_pairs(transposed(a), ids, transposed(b), ids, squared=True)
+    return l2_pairs(rows(a), ids, rows(b), ids, squared=True)
 
 
 def truth_ranks(
@@ -116,9 +116,9 @@ def truth_ranks(
     exact = isinstance(index, faiss.IndexFlatL2)
     # A few extra neighbours, so that near-ties at the k_max boundary are seen and rechecked.
     k_search = min(num_maps, k_max + 8)
-    norms = np.einsum("ij,ij->i", maps, maps, dtype=np.float64)
-    max_norm = float(norms.max())
-    chunk = max(1, _CHUNK_ENTRIES // k_search)
+    max_norm = max(float(np.einsum("ij,ij->i", part, part).max()) for part in _blocks(maps)) * (1 + 1e-6)
+    chunks = -(-len(queries) * k_search // _CHUNK_ENTRIES)
+    chunk = max(1, -(-len(queries) // max(chunks, 1)))
     ranks = np.empty(len(queries), dtype=np.int64)
     for lo in tqdm(range(0, len(queries), chunk), desc="retrieval", unit="chunk", disable=not progress, leave=False):
         hi = min(lo + chunk, len(queries))
@@ -163,14 +163,20 @@ def _exact_ranks(maps, queries, truth, dist, ids, max_norm: float, k_max: int) -
     return ranks
 
 
+def _blocks(maps: np.ndarray, block: int = 1 << 16):
+    """Consecutive blocks of rows as float64 (never the whole map array at once)."""
+    for lo in range(0, len(maps), block):
+        yield maps[lo : lo + block].astype(np.float64)
+
+
 def _full_rank(maps: np.ndarray, query: np.ndarray, truth: int, own: float, block: int = 1 << 16) -> int:
     """Exact rank of map ``truth`` for one query (D,) against all maps, in blocks of maps."""
-    count = 0
-    for lo in range(0, len(maps), block):
-        part = maps[lo : lo + block]
+    count, lo = 0, 0
+    for part in _blocks(maps, block):
         d2 = _squared_rows(part, np.broadcast_to(query, part.shape))
         idx = np.arange(lo, lo + len(part))
         count += int(np.count_nonzero((d2 < own) | ((d2 == own) & (idx < truth))))
+        lo += len(part)
     return count
 
 

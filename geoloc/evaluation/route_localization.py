@@ -27,9 +27,14 @@ shape-independent kernel (``geoloc.evaluation.distances``), so the results are i
 published list-based search (``route_localization_reference``) at any tie.
 
 Fast search, written by hand (no library offers this search): all routes of a batch advance
-together as flat candidate arrays (route id, path id, running sum); the histories live once per
-distinct path in a shared table per step (``_Paths``), so the no-revisit test is done once per
-path, not per route; culling uses ``argpartition`` per route instead of a full sort.
+together. Every route starts from the same paths, so the first steps share one tree of paths
+(``_PathTree``: last node and parent per path) and the running sums are a dense (routes, paths)
+matrix with +inf for culled candidates; once culling has thinned them (under a quarter of the
+matrix), they become flat arrays (route, path, sum) grouped by route, whose distinct paths carry
+their histories once (``_Paths``), so the no-revisit test runs per path, not per route and
+candidate. Culling selects with ``np.partition`` per route instead of a full sort. Without
+culling (``culling=None`` or 100) the dense form is kept to the end. About 0.5 s for the 500
+published routes x 40 steps on 5,000 nodes with 50 % culling (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -42,11 +47,13 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from geoloc.errors import InputError
-from geoloc.evaluation.distances import l2_matrix, l2_pairs, transposed
+from geoloc.evaluation.distances import l2_matrix, l2_pairs, rows, transposed
 
 DEFAULT_CULLING = 50.0
 DEFAULT_MIN_CANDIDATES = 100
 DEFAULT_OVERLAP = 5
+# An unculled search holds every walk of t nodes; beyond this many it would exhaust memory.
+MAX_UNCULLED_PATHS = 20_000_000
 
 
 @dataclass(frozen=True)
@@ -85,9 +92,6 @@ class StreetGraph:
     @property
     def degree(self) -> np.ndarray:
         return np.diff(self.ptr)
-
-    def neighbors(self, node: int) -> np.ndarray:
-        return self.idx[self.ptr[node] : self.ptr[node + 1]]
 
     def neighbor_position(self, source: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Position of each ``target`` in its ``source``'s neighbour list (same shapes; -1 if absent)."""
@@ -235,6 +239,11 @@ class _PathTree:
 
     def level(self, step: int) -> tuple[np.ndarray, np.ndarray]:
         while len(self.last) <= step:
+            if len(self.last[-1]) * 4 > MAX_UNCULLED_PATHS * 3:
+                raise InputError(
+                    f"the street graph has {len(self.last[-1])} walks of {len(self.last)} nodes: too many to search "
+                    "without culling; use culling=50"
+                )
             owner, self._deepest = _children(self._deepest, np.arange(len(self.last[-1])), self.graph)
             self.last.append(self._deepest.last)
             self.parent.append(owner)
@@ -261,8 +270,9 @@ class _PathTree:
 class _Context:
     """What every batch shares: map embeddings (D, K), graph, path tree, queries, parameters."""
 
-    def __init__(self, map_t, queries, graph, culling, min_candidates, overlap):
-        self.map_t = map_t
+    def __init__(self, maps, queries, graph, culling, min_candidates, overlap):
+        self.maps = rows(maps)
+        self.map_t = transposed(maps)
         self.queries = queries
         self.graph = graph
         self.tree = _PathTree(graph)
@@ -277,8 +287,7 @@ class _Context:
         node, then the neighbour positions j_2..j_t. Sums are recomputed bit-identically.
         """
         count, width = hist.shape
-        q_t = transposed(self.queries[route[:width]])
-        d = l2_pairs(self.map_t, hist.ravel(), q_t, np.tile(np.arange(width), count)).reshape(count, width)
+        d = l2_pairs(self.maps, hist.ravel(), self.queries, np.tile(route[:width], count)).reshape(count, width)
         sums = np.cumsum(d, axis=1)
         j = self.graph.neighbor_position(hist[:, :-1], hist[:, 1:])
         keys = [j[:, k] for k in reversed(range(width - 1))] + [hist[:, 0]] + [sums[:, k] for k in range(width)]
@@ -407,12 +416,12 @@ def _search_sparse(
 ) -> None:
     """Continue the search from ``first_step`` on flat candidates (route, path, sum) grouped by route."""
     num_routes, steps = routes.shape
-    queries_t = transposed(ctx.queries[routes.ravel()])  # column r * T + s = query of route r at step s
+    queries = rows(ctx.queries[routes.ravel()])  # row r * T + s = query of route r at step s
     paths, cand_route, cand_path, cand_sum = state
     for step in range(first_step, steps):
         paths, cand_route, cand_path, cand_sum = _extend(paths, cand_route, cand_path, cand_sum, ctx.graph)
         query = cand_route.astype(np.int64) * steps + step
-        cand_sum += l2_pairs(ctx.map_t, paths.last[cand_path], queries_t, query)
+        cand_sum += l2_pairs(ctx.maps, paths.last[cand_path], queries, query)
         counts = np.bincount(cand_route, minlength=num_routes)
         keep = keep_count(counts, ctx.culling, ctx.min_candidates)
         cull = np.flatnonzero(keep < counts)
@@ -492,7 +501,7 @@ def route_localization(
     graph = check_graph(neighbor_ptr, neighbor_idx, len(maps))
     routes = check_routes(routes, graph)
     num_routes, steps = routes.shape
-    ctx = _Context(transposed(maps), queries, graph, culling, min_candidates, overlap)
+    ctx = _Context(maps, rows(queries), graph, culling, min_candidates, overlap)
     success = np.zeros((num_routes, steps), dtype=bool)
     best_node = np.full((num_routes, steps), -1, dtype=np.int64)
     num_candidates = np.zeros((num_routes, steps), dtype=np.int64)

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from geoloc.evaluation.distances import l2_pairs, transposed
+from geoloc.evaluation.distances import l2_pairs, rows
 from geoloc.evaluation.route_localization import RouteLocalization
 
 
@@ -33,9 +33,9 @@ def reference_route_localization(
 
     map_embeddings, query_embeddings: (K, D); neighbor_ptr (K + 1,), neighbor_idx (E,); routes (R, T).
     """
-    maps_t = transposed(map_embeddings)
-    queries = np.asarray(query_embeddings, dtype=np.float64)
-    num_nodes = maps_t.shape[1]
+    maps = rows(map_embeddings)
+    queries = rows(query_embeddings)
+    num_nodes = len(maps)
     neighbors = [list(neighbor_idx[neighbor_ptr[i] : neighbor_ptr[i + 1]]) for i in range(num_nodes)]
     routes = np.asarray(routes)
     num_routes, steps = routes.shape
@@ -46,9 +46,8 @@ def reference_route_localization(
         candidates = [[node] for node in range(num_nodes)]
         sums = np.zeros(num_nodes)
         for step in range(steps):
-            query_t = transposed(queries[truth[step]][None, :])
             last = np.array([c[-1] for c in candidates], dtype=np.int64)
-            sums = sums + l2_pairs(maps_t, last, query_t, np.zeros(len(last), dtype=np.int64))
+            sums = sums + l2_pairs(maps, last, queries, np.full(len(last), truth[step]))
             order = np.argsort(sums, kind="stable")
             n = len(order)
             kept = math.floor(n / 100 * culling) if culling is not None and n > min_candidates else n
