@@ -1,9 +1,11 @@
 """Benchmark: street-level panoramas per second (appearance and JPEG encoding included).
 
-Builds a city-sized World by hand (a Manhattan-like grid of avenues and streets, blocks filled
-with buildings of varied heights, a park, a wood, a river with its quay, a plaza), then renders
-its locations with ``PanoramaRenderer.render_jpeg`` in 1 and in N processes (one renderer per
-process, forked after the ground raster is built, as ``geoloc-prepare`` runs it).
+A city-sized World: by default the synthetic city of the world stage (``write_synthetic_city`` +
+``load_world``, 2 x 2 km), or with ``--world hand`` one built here by hand (a Manhattan-like grid
+of avenues and streets, blocks of buildings of varied heights, a park, a wood, a river with its
+quay, a plaza). Renders a random sample of its locations with ``PanoramaRenderer.render_jpeg`` in
+1 and in N processes (one renderer per process, forked after the ground raster is built, as
+``geoloc-prepare`` runs it).
 
     .venv/bin/python benchmarks/render_panoramas.py --processes 2 --count 400
 """
@@ -13,7 +15,9 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 import platform
+import tempfile
 import time
+from datetime import date
 from pathlib import Path
 
 import numpy as np
@@ -143,23 +147,37 @@ def _locations(roads: list[tuple[LineString, float]]) -> Locations:
 _RENDERER: PanoramaRenderer | None = None
 
 
-def _work(indices: np.ndarray) -> int:
+def _work(indices: np.ndarray) -> float:
+    """Render ``indices`` to JPEG; returns the CPU seconds this process spent."""
     assert _RENDERER is not None
-    total = 0
+    start = time.process_time()
     for i in indices:
-        total += len(_RENDERER.render_jpeg(int(i)))
-    return total
+        _RENDERER.render_jpeg(int(i))
+    return time.process_time() - start
 
 
-def run(processes: int, indices: np.ndarray) -> float:
-    """Panoramas per second rendering ``indices`` with ``processes`` forked workers."""
+def run(processes: int, indices: np.ndarray) -> tuple[float, float]:
+    """(panoramas per wall-clock second, CPU milliseconds per panorama) rendering ``indices`` with
+    ``processes`` forked workers. On a shared machine the first drops with the load, the second
+    much less: ``processes * 1000 / cpu_ms`` is the rate with that many free cores."""
     start = time.perf_counter()
     if processes == 1:
-        _work(indices)
+        cpu = _work(indices)
     else:
         with mp.get_context("fork").Pool(processes) as pool:
-            pool.map(_work, np.array_split(indices, processes * 4))
-    return len(indices) / (time.perf_counter() - start)
+            cpu = sum(pool.map(_work, np.array_split(indices, processes * 4)))
+    return len(indices) / (time.perf_counter() - start), cpu / len(indices) * 1000.0
+
+
+def synthetic_city(extent_m: float) -> World:
+    """The world stage's synthetic city of ``extent_m`` metres, written to a temporary .osm and read."""
+    from geoloc.world.load import load_world
+    from geoloc.world.synthetic_city import write_synthetic_city
+
+    cfg = {"extent_m": extent_m, "areas": "districts", "test_areas": ["test_grid", "test_irregular", "test_riverside"]}
+    with tempfile.TemporaryDirectory() as folder:
+        path = write_synthetic_city(cfg, Path(folder) / "synthetic.osm")
+        return load_world(path, cfg)
 
 
 def main() -> None:
@@ -168,9 +186,11 @@ def main() -> None:
     parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--count", type=int, default=400, help="panoramas per measurement")
     parser.add_argument("--width", type=int, default=448)
+    parser.add_argument("--world", choices=["synthetic", "hand"], default="synthetic")
+    parser.add_argument("--extent", type=float, default=2000.0, help="side of the synthetic city, metres")
     args = parser.parse_args()
     t0 = time.perf_counter()
-    world = hand_built_city()
+    world = synthetic_city(args.extent) if args.world == "synthetic" else hand_built_city()
     t1 = time.perf_counter()
     _RENDERER = PanoramaRenderer(world, {"width": args.width, "height": args.width // 2})
     t2 = time.perf_counter()
@@ -180,18 +200,20 @@ def main() -> None:
     t3 = time.perf_counter()
     buildings = sum(1 for f in world.features if f.category == BY_NAME["buildings"].id)
     machine = platform.processor() or platform.machine()
-    print(f"machine: {machine}, {mp.cpu_count()} cores; python {platform.python_version()}")
+    print(f"{date.today()}; machine: {machine}, {mp.cpu_count()} cores; python {platform.python_version()}")
     print(
-        f"world: {len(world.locations)} locations, {buildings} buildings, {len(world.features)} features "
+        f"world {args.world}: {len(world.locations)} locations, {buildings} buildings, {len(world.features)} features "
         f"(built in {t1 - t0:.1f} s); scene {t2 - t1:.1f} s; ground raster for {len(indices)} locations "
         f"{t3 - t2:.1f} s ({_RENDERER.scene.ground.used} chunks)"
     )
     _work(indices[:5])  # warm up
-    single = run(1, indices[: max(20, len(indices) // 4)])
-    print(f"{args.width}x{args.width // 2}, 1 process: {single:.1f} panoramas/s")
+    size = f"{args.width}x{args.width // 2}"
+    rate, cpu_ms = run(1, indices[: max(20, len(indices) // 4)])
+    print(f"{size}, 1 process: {rate:.1f} panoramas/s wall clock; {cpu_ms:.1f} CPU ms per panorama")
     if args.processes > 1:
-        multi = run(args.processes, indices)
-        print(f"{args.width}x{args.width // 2}, {args.processes} processes: {multi:.1f} panoramas/s")
+        rate, cpu_ms = run(args.processes, indices)
+        print(f"{size}, {args.processes} processes: {rate:.1f} panoramas/s wall clock; {cpu_ms:.1f} CPU ms per "
+              f"panorama = {args.processes * 1000.0 / cpu_ms:.0f} panoramas/s on {args.processes} free cores")
 
 
 if __name__ == "__main__":

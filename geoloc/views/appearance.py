@@ -179,6 +179,19 @@ def _lambert(nx: np.ndarray, ny: np.ndarray, nz: np.ndarray | float, cond: Condi
     return np.maximum(nx * s[0] + ny * s[1] + nz * s[2], 0.0)
 
 
+def rows_of(table: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``table[index]`` for a (K, C) table: numpy's take along axis 0, several times faster."""
+    return np.take(table, index, axis=0)
+
+
+def set_rows(array: np.ndarray, index: np.ndarray, values: np.ndarray | tuple) -> None:
+    """``array[index] = values`` for a C-contiguous (N, C) array, through a 1-D view (faster)."""
+    n, c = array.shape
+    flat = array.view(np.dtype((np.void, c * array.itemsize))).reshape(n)
+    rows = np.ascontiguousarray(np.broadcast_to(np.asarray(values, array.dtype), (index.shape[0], c)))
+    flat[index] = rows.view(flat.dtype).reshape(index.shape[0])
+
+
 def shade_solids(
     kind: np.ndarray, looks: SolidLooks, solid: np.ndarray, hit_u: np.ndarray, nx: np.ndarray, ny: np.ndarray,
     back: np.ndarray, z_top: np.ndarray, z_bottom: np.ndarray, owner: np.ndarray, z: np.ndarray,
@@ -188,8 +201,8 @@ def shade_solids(
 
     Per hit (K ray hits): ``kind``, ``looks``, ``solid`` id, surface coordinate ``hit_u`` (m along
     the wall ring or around the circle), normal (``nx``, ``ny``), ``back`` (seen from inside: a roof
-    or an underside), the span's ``z_top`` and ``z_bottom``. Per pixel: ``owner`` its hit, height
-    ``z`` (m) of the point seen, horizontal ``depth``, the pixel's ``elevation`` (radians).
+    or an underside), the span's ``z_top`` and ``z_bottom``. Per pixel: ``owner`` its hit (intp),
+    height ``z`` (m) of the point seen, horizontal ``depth``, the pixel's ``elevation`` (radians).
     """
     f32 = np.float32
     # Per hit: light (direct sun by the surface's normal plus sky light; roofs face up), the base
@@ -200,13 +213,13 @@ def shade_solids(
     albedo_k = looks.colour.astype(f32)
     albedo_k[roof_k & (kind == sk.BUILDING)] = ROOF
     group_k = np.where(roof_k, _ROOF_GROUP, _GROUP[kind])
-    colour = albedo_k[owner]
-    light = light_k[owner]
+    colour = rows_of(albedo_k, owner)
+    light = light_k[owner]  # times the patterns' shading below
     group = group_k[owner]
 
     b = np.flatnonzero(group == _GROUP[sk.BUILDING])
     if b.size:
-        _facade(colour, b, looks, owner[b], solid[owner[b]], hit_u, z_top, z[b], depth[b], cond, tex)
+        _facade(colour, light, b, looks, owner[b], solid[owner[b]], hit_u, z_top, z[b], depth[b], cond, tex)
     under = np.flatnonzero((group == _ROOF_GROUP) & (elevation > 0))
     if under.size:  # above the camera a back face is an underside, in shadow
         light[under] = f32(cond.ambient * 0.6)
@@ -217,37 +230,39 @@ def shade_solids(
     p = np.flatnonzero(group == _GROUP[sk.PEDESTRIAN])
     if p.size:
         zz, o = z[p], owner[p]
-        colour[p] = np.where((zz < 0.85)[:, None], looks.accent[o] * 0.6,
-                             np.where((zz < z_top[o] - 0.25)[:, None], looks.colour[o], looks.glass[o] * 0.8))
+        set_rows(colour, p, np.where((zz < 0.85)[:, None], rows_of(looks.accent, o) * 0.6,
+                                     np.where((zz < z_top[o] - 0.25)[:, None], rows_of(looks.colour, o),
+                                              rows_of(looks.glass, o) * 0.8)))
     t = np.flatnonzero(group == _GROUP[sk.TRUNK])
     if t.size:
-        colour[t] *= (1.0 + (sample(tex.fine, hit_u[owner[t]] * 3.1, z[t] * 3.1, 1.0) - 0.5))[:, None]
+        light[t] *= 1.0 + (sample(tex.fine, hit_u[owner[t]] * 3.1, z[t] * 3.1, 1.0) - 0.5)
     f = np.flatnonzero(group == _GROUP[sk.CROWN])
     if f.size:
         o = owner[f]
         leaf = sample(tex.leaves, hit_u[o] * 2.3 + solid[o] * 7.0, z[f] * 2.3, 1.0)
         bottom, top = z_bottom[o].astype(f32), z_top[o].astype(f32)
         height_frac = np.clip((z[f] - bottom) / np.maximum(top - bottom, 0.5), 0.0, 1.0)
-        colour[f] *= ((0.55 + 0.9 * leaf) * (0.8 + 0.35 * height_frac))[:, None]
         nz = height_frac * 2.0 - 1.0
         horiz = np.sqrt(np.maximum(1.0 - nz * nz, 0.0))
-        light[f] = f32(cond.ambient * 0.85) + f32(cond.direct * 0.8) * _lambert(
+        sun = f32(cond.ambient * 0.85) + f32(cond.direct * 0.8) * _lambert(
             nx[o].astype(f32) * horiz, ny[o].astype(f32) * horiz, nz, cond)
+        light[f] = sun * (0.55 + 0.9 * leaf) * (0.8 + 0.35 * height_frac)
     s = np.flatnonzero(group == _GROUP[sk.SCAFFOLD])
     if s.size:
         us = hit_u[owner[s]].astype(f32)
-        pipe = (np.mod(us, 2.1) < 0.09) | (np.mod(z[s], 2.0) < 0.08)
-        grain = sample(tex.fine, us * 3.1, z[s] * 3.1, 1.0) - 0.5
-        colour[s] = np.where(pipe[:, None], f32(0.55), colour[s] * (1.0 + 0.4 * grain)[:, None])
+        light[s] *= 1.0 + 0.4 * (sample(tex.fine, us * 3.1, z[s] * 3.1, 1.0) - 0.5)
+        pipe = s[(np.mod(us, 2.1) < 0.09) | (np.mod(z[s], 2.0) < 0.08)]
+        set_rows(colour, pipe, (0.55, 0.55, 0.55))
     tint = (f32(cond.sun_colour.mean()) * (0.92 + 0.08 * cond.sun_colour)).astype(f32)
     colour *= light[:, None] * tint[None, :]
     return colour
 
 
-def _facade(colour: np.ndarray, idx: np.ndarray, looks: SolidLooks, owner: np.ndarray, solid: np.ndarray,
-            hit_u: np.ndarray, hit_top: np.ndarray, z: np.ndarray, depth: np.ndarray, cond: Conditions,
-            tex: Textures) -> None:
-    """Paint facade pixels ``idx`` of ``colour`` (their base colour) in place: texture, windows, shops.
+def _facade(colour: np.ndarray, light: np.ndarray, idx: np.ndarray, looks: SolidLooks, owner: np.ndarray,
+            solid: np.ndarray, hit_u: np.ndarray, hit_top: np.ndarray, z: np.ndarray, depth: np.ndarray,
+            cond: Conditions, tex: Textures) -> None:
+    """Paint facade pixels ``idx`` in place: ``colour`` (their base colour) gets windows and shop
+    fronts, ``light`` the material's grain and the parapet's shadow.
 
     ``looks``, ``hit_u`` (ring coordinate) and ``hit_top`` are per hit (K,); ``owner`` (F,) the
     pixels' hits. What depends on the hit only (the window column the ray meets, the storey grid)
@@ -265,12 +280,14 @@ def _facade(colour: np.ndarray, idx: np.ndarray, looks: SolidLooks, owner: np.nd
     start = np.where(shop, ground_h, 0.6).astype(f32)
     inv_floor = (1.0 / looks.floor_h).astype(f32)
     half_h = (np.where(style == 2, 0.9, looks.window_h) * 0.5).astype(f32)
-    top = hit_top.astype(f32)[owner]
     # Per pixel.
+    top = hit_top.astype(f32)[owner]
     u = hit_u.astype(f32)[owner]
     far = np.clip(depth * f32(1.0 / 60.0), 0.0, 1.0)  # beyond ~60 m the grain would only alias
     brick = sample(tex.fine, u * 9.0, z * 13.0, 1.0) - 0.5
-    colour[idx] *= (1.0 + looks.texture.astype(f32)[owner] * brick * (1.6 - far))[:, None]
+    grain = 1.0 + looks.texture.astype(f32)[owner] * brick * (1.6 - far)
+    grain[z > top - 0.5] *= f32(0.82)  # the parapet
+    light[idx] *= grain
     cz = (z - start[owner]) * inv_floor[owner]
     row = np.floor(cz)
     w = np.flatnonzero(in_column[owner] & (np.abs(cz - row - 0.55) < half_h[owner]) & (cz > 0) & (z < top - 0.9))
@@ -279,10 +296,11 @@ def _facade(colour: np.ndarray, idx: np.ndarray, looks: SolidLooks, owner: np.nd
         ids = (solid[w] * 7919 + row[w].astype(np.int64) * 131 + column[ow].astype(np.int64)) & 4095
         pane = tex.table[ids]
         sky_tint = (cond.horizon * 0.55 + cond.zenith * 0.45).astype(f32)
-        glass = looks.glass.astype(f32)[ow] * (0.7 + 0.6 * pane)[:, None] + sky_tint[None, :] * (
+        glass = rows_of(looks.glass.astype(f32), ow) * (0.7 + 0.6 * pane)[:, None] + sky_tint[None, :] * (
             0.075 + 0.175 * pane)[:, None]
         glass[pane > 1.0 - cond.warm_windows] = (0.95, 0.78, 0.48)
-        colour[idx[w]] = glass
+        set_rows(colour, idx[w], glass)
+        light[idx[w]] /= grain[w]  # glass has no grain
     # Shop fronts: glazing between a plinth and a sign band, mullions every 2.5 m.
     ground = np.flatnonzero(shop[owner] & (z < ground_h[owner]))
     if ground.size:
@@ -293,19 +311,17 @@ def _facade(colour: np.ndarray, idx: np.ndarray, looks: SolidLooks, owner: np.nd
         shade = tex.table[shop_id]
         sign_colour = np.stack([tex.table[(shop_id + 1) & 4095], tex.table[(shop_id + 2) & 4095],
                                 tex.table[(shop_id + 3) & 4095]], axis=1) * 0.8 + 0.1
-        glazing = looks.glass.astype(f32)[owner[ground]] * (0.6 + 0.6 * shade[:, None]) + 0.05
-        colour[idx[ground]] = np.where(window[:, None], glazing,
-                                       np.where(sign[:, None], sign_colour, colour[idx[ground]] * 0.8))
-    parapet = np.flatnonzero(z > top - 0.5)
-    colour[idx[parapet]] *= f32(0.82)
+        glazing = rows_of(looks.glass.astype(f32), owner[ground]) * (0.6 + 0.6 * shade[:, None]) + 0.05
+        plinth = rows_of(colour, idx[ground]) * 0.8
+        set_rows(colour, idx[ground], np.where(window[:, None], glazing, np.where(sign[:, None], sign_colour, plinth)))
 
 
 def _car(colour: np.ndarray, idx: np.ndarray, kind: np.ndarray, u: np.ndarray, z: np.ndarray, top: np.ndarray
          ) -> None:
     """Paint car pixels ``idx`` of ``colour`` (their body colour) in place: tyres and windows."""
-    colour[idx[z < 0.38]] = (0.05, 0.05, 0.05)
+    set_rows(colour, idx[z < 0.38], (0.05, 0.05, 0.05))
     window = (kind == sk.CAR_CABIN) & (z < top - 0.07) & (np.mod(u, 1.3) > 0.12)
-    colour[idx[window]] = (0.07, 0.09, 0.11)
+    set_rows(colour, idx[window], (0.07, 0.09, 0.11))
 
 
 def shade_ground(
@@ -319,7 +335,7 @@ def shade_ground(
     tint = (cond.sun_colour.mean() * (0.92 + 0.08 * cond.sun_colour)).astype(f32)
     lit = GROUND_BASE * (f32(up) * tint)[None, :]
     lit[g.WATER] = GROUND_BASE[g.WATER] * 0.9 * 0.8  # a mirror is lit by what it mirrors
-    colour = lit[material]
+    colour = rows_of(lit, material.astype(np.intp))
     m = 1.0 + GROUND_PATCH[material] * f32(1.6) * (sample(tex.coarse, x, y, 1.6) - 0.5)
     # Fine texture only near the camera: farther it would only alias.
     near = np.flatnonzero(depth < 35.0)

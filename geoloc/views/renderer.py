@@ -77,8 +77,8 @@ class PanoramaRenderer:
         noise = rng.standard_normal((2 * c.height, 2 * c.width, 3)) * (c.appearance.sensor_noise * 255.0)
         self.noise_bank = np.round(noise).astype(np.int16)
         # Row and column of each pixel in the column-major order of a Trace (pixel = c * H + r).
-        self.rows = np.tile(np.arange(c.height, dtype=np.int32), c.width)
-        self.cols = np.repeat(np.arange(c.width, dtype=np.int32), c.height)
+        self.rows = np.tile(np.arange(c.height, dtype=np.intp), c.width)
+        self.cols = np.repeat(np.arange(c.width, dtype=np.intp), c.height)
         self.elevation32 = self.elevation.astype(np.float32)
         self.column_offset = (np.arange(c.width) + 0.5) / c.width * 360.0 - 180.0  # azimuth from the heading
         self.tan_elevation32 = self.tan_elevation.astype(np.float32)
@@ -190,7 +190,7 @@ class PanoramaRenderer:
         hits = trace.hits
         hit, depth = trace.hit_cm, trace.depth_cm
         rows, cols = self.rows, self.cols
-        image = np.empty((W * H, 3), np.uint8)  # column-major, like the trace
+        image = np.empty(W * H, np.uint32)  # packed RGBA, column-major like the trace
         gain = np.float32(cond.exposure * 255.0)
         finite = np.isfinite(depth)
         sky = None
@@ -200,7 +200,7 @@ class PanoramaRenderer:
 
         p = np.flatnonzero(hit >= 0)
         if p.size:
-            k = hit[p]
+            k = hit[p].astype(np.intp)
             r = rows[p]
             d = depth[p]
             z = np.float32(cam.height) + d * self.tan_elevation32[r]
@@ -227,8 +227,9 @@ class PanoramaRenderer:
         if sp.size:
             sky = self._sky_dome(cam, cond) if sky is None else sky
             image[sp] = _quantise(self._sky_lookup(sky, rows[sp], cols[sp], cam.heading), gain)
-        # Column-major (W, H, 3) to the panorama's (H, W, 3).
-        return self._camera_effects(np.ascontiguousarray(image.reshape(W, H, 3).transpose(1, 0, 2)), cond, sensor)
+        # Column-major packed (W, H) to the panorama's (H, W, 3).
+        rgb = image.view(np.uint8).reshape(W, H, 4)[:, :, :3].transpose(1, 0, 2)
+        return self._camera_effects(np.ascontiguousarray(rgb), cond, sensor)
 
     def _sky_dome(self, cam: Camera, cond: Conditions) -> np.ndarray:
         """The upper hemisphere at half resolution, on a grid fixed to north (so it turns exactly with
@@ -246,8 +247,9 @@ class PanoramaRenderer:
         """Sky colours (N, 3) of pixels (rows, cols) above the horizon, from ``_sky_dome``."""
         step = 720.0 / self.width
         bearing = np.mod(heading + (self.column_offset[cols]), 360.0)
-        j = np.minimum((bearing / step).astype(np.int64), sky.shape[1] - 1)
-        return sky[np.minimum(rows // 2, sky.shape[0] - 1), j]
+        j = np.minimum((bearing / step).astype(np.intp), sky.shape[1] - 1)
+        flat = np.minimum(rows // 2, sky.shape[0] - 1) * sky.shape[1] + j
+        return np.take(sky.reshape(-1, 3), flat, axis=0)
 
     def _ground_points(self, cam: Camera, dirs: np.ndarray, pixels: np.ndarray, d: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -301,10 +303,13 @@ class PanoramaRenderer:
 
 
 def _quantise(colour: np.ndarray, gain: np.float32) -> np.ndarray:
-    """Linear colours (N, 3) in [0, 1] times the exposure ``gain`` -> (N, 3) uint8."""
+    """Linear colours (N, 3) in [0, 1] times the exposure ``gain`` -> (N,) uint32 packed RGBA (alpha 0),
+    so that pixels are scattered as one 4-byte word each."""
     colour *= gain
     np.clip(colour, 0.0, 255.0, out=colour)
-    return colour.astype(np.uint8)
+    packed = np.zeros((colour.shape[0], 4), np.uint8)
+    packed[:, :3] = colour
+    return packed.view(np.uint32).reshape(-1)
 
 
 def lens_blur(image: np.ndarray, sigma: float) -> np.ndarray:
