@@ -126,7 +126,7 @@ def solid_looks(kind: np.ndarray, key: np.ndarray, seed: int) -> SolidLooks:
     """Draw the looks of N solids of the given kinds and identity keys."""
     n = kind.shape[0]
     key = np.asarray(key, np.uint64) ^ np.uint64(seed * 0x9E37 + 1)
-    u = np.stack([hash_uniform(key, salt=100 + s) for s in range(14)], axis=0) if n else np.zeros((14, 0))
+    u = hash_uniform(key[None, :], salt=100 + np.arange(14)[:, None]) if n else np.zeros((14, 0))
     weights = np.array([m[2] for m in FACADE_MATERIALS])
     material = np.searchsorted(np.cumsum(weights) / weights.sum(), u[0], side="right").clip(0, len(weights) - 1)
     base = np.array([m[1] for m in FACADE_MATERIALS])[material]

@@ -36,10 +36,11 @@ def hash_keys(*parts: np.ndarray | int) -> np.ndarray:
     return key
 
 
-def hash_uniform(key: np.ndarray, salt: int) -> np.ndarray:
-    """Uniform floats in [0, 1), one per key, independent for different salts. (N,) -> (N,) float64."""
+def hash_uniform(key: np.ndarray, salt: int | np.ndarray) -> np.ndarray:
+    """Uniform floats in [0, 1), one per key, independent for different salts. Key and salt
+    broadcast: (N,) keys and a scalar salt -> (N,); (1, N) keys and (S, 1) salts -> (S, N)."""
     with np.errstate(over="ignore"):
-        z = _mix(np.asarray(key, np.uint64) + _GOLDEN * np.uint64(salt + 1))
+        z = _mix(np.asarray(key, np.uint64) + _GOLDEN * (np.asarray(salt).astype(np.uint64) + np.uint64(1)))
     return (z >> np.uint64(11)).astype(np.float64) / float(1 << 53)
 
 
