@@ -93,13 +93,14 @@ def main() -> None:
     print(f"device: {args.device} ({device_name}), torch {torch.__version__}, threads {torch.get_num_threads()}, "
           f"batch {args.batch_size}, warm-up {warmup}, repeats {repeats}, {time.strftime('%Y-%m-%d')}")
     print()
-    print("| model | params | time ms (paper) | peak memory MB (paper) | activations MB "
-          "| size MB: state / CUDA (paper) |")
+    print("| model | params | time ms per query: median / min (paper) | peak memory MB per query (paper) "
+          "| activations MB | size MB: state / CUDA (paper) |")
     print("|---|---:|---:|---:|---:|---:|")
     for r in results:
         p = r["paper"]
-        print(f"| {r['model']} | {r['params']:,} | {fmt(r['median_ms'])} ({fmt(p['time_ms'])}) | "
-              f"{fmt(r['peak_memory_mb'], 1)} ({fmt(p['memory_mb'])}) | {fmt(r['activation_memory_mb'], 1)} | "
+        memory = fmt(r["peak_memory_per_query_mb"], 1)
+        print(f"| {r['model']} | {r['params']:,} | {fmt(r['median_ms'])} / {fmt(r['min_ms'])} ({fmt(p['time_ms'])}) | "
+              f"{memory} ({fmt(p['memory_mb'])}) | {fmt(r['activation_memory_mb'], 1)} | "
               f"{fmt(r['size_mb'])} / {fmt(r['cuda_size_mb'])} ({fmt(p['size_mb'])}) |")
     if args.out:
         args.out.write_text(json.dumps(results, indent=2))

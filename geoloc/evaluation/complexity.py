@@ -3,10 +3,13 @@
 ``measure_complexity`` times what answering one query costs: the panorama embedding and the map
 embedding of one location (``embed_panorama`` + ``embed_map``), in eval mode without gradients.
 - time: the median over ``repeats`` timed forwards after ``warmup`` untimed ones, divided by the batch
-  size (the published script divided by its batch of 24; the paper's table is at batch 1);
+  size (the published script divided by its batch of 24; the paper's table is at batch 1); ``min_ms``
+  beside it is steadier on a shared machine;
 - peak memory: on CUDA ``torch.cuda.max_memory_allocated`` during one forward (weights included, as the
   published script read it); on CPU the model's tensors plus the peak of the allocations the forward
   makes, from the profiler's memory events (torch has no CPU ``max_memory_allocated``).
+  ``peak_memory_per_query_mb`` divides it by the batch size, as the published script did (it measured
+  at batch 24, which is how its "memory" can be smaller than the model).
 Sizes are in MiB: ``size_mb`` the state bytes, ``cuda_size_mb`` the paper's measure (CUDA memory after
 ``model.to``), measured on CUDA and modelled elsewhere (``geoloc.models.parameters``).
 """
@@ -108,8 +111,10 @@ def measure_complexity(
         "size_mb": round(model_size_mb(model), 2),
         "cuda_size_mb": round(cuda_mb, 2),
         "median_ms": batch_ms / batch,
+        "min_ms": min(times) * 1000.0 / batch,
         "batch_ms": batch_ms,
         "peak_memory_mb": peak / MIB,
+        "peak_memory_per_query_mb": peak / MIB / batch,
         "activation_memory_mb": activation / MIB,
         "batch_size": batch,
         "device": str(device),

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import os
+import pickle
 import socket
 from pathlib import Path
 from urllib.parse import urlparse
@@ -64,13 +65,28 @@ def imagenet_state_dict(arch: str) -> dict[str, torch.Tensor]:
     return weights.get_state_dict(progress=True)
 
 
+def _load_tensors(path: Path) -> object:
+    """``torch.load`` restricted to tensors and plain data; NumPy scalars (an old ``best_prec1``) allowed."""
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:
+        import numpy as np
+
+        allowed = [np.dtype, type(np.dtype(np.float64)), type(np.dtype(np.float32))]
+        scalar = getattr(getattr(np, "_core", np), "multiarray", None)
+        if scalar is not None and hasattr(scalar, "scalar"):
+            allowed.append(scalar.scalar)
+        with torch.serialization.safe_globals(allowed):
+            return torch.load(path, map_location="cpu", weights_only=True)
+
+
 def read_checkpoint(path: str | os.PathLike) -> dict[str, torch.Tensor]:
     """A state dict from a checkpoint file: wrappers unwrapped, ``module.`` prefixes removed."""
     path = Path(path).expanduser()
     if not path.is_file():
         raise InputError(f"pretrained checkpoint {path} does not exist (give null, 'imagenet' or a file)")
     try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
+        obj = _load_tensors(path)
     except Exception as err:  # a pickle of arbitrary objects, a truncated file, not a torch file
         raise InputError(f"pretrained checkpoint {path} cannot be read as tensors: {err}") from err
     for key in WRAPPER_KEYS:

@@ -44,13 +44,20 @@ def test_two_d_models_embed_both_branches(cfg_factory, small_batch, name):
     assert model.branch_parameters()["point"] == model.branch_parameters()["fusion"] == 0
 
 
+PT_SMALL = "model.point_encoder.d_model=16"
+
+
 @pytest.mark.parametrize(
     ("name", "encoder", "extra"),
     [
         ("concat", "pointnet", []),
         ("concat", "pointnet2", ["model.semantic_labels=true"]),
+        ("concat", "dgcnn", []),
+        ("concat", "point_transformer", [PT_SMALL, "model.semantic_labels=true"]),
+        ("add", "pointnet", ["model.safa_heads=2", "model.semantic_labels=true"]),
+        ("add", "pointnet2", ["model.safa_heads=2"]),
         ("add", "dgcnn", ["model.safa_heads=2"]),
-        ("add", "point_transformer", ["model.safa_heads=2", "model.point_encoder.d_model=16"]),
+        ("add", "point_transformer", ["model.safa_heads=2", PT_SMALL]),
         ("point_to_pixel", "pointnet", []),
         ("point_to_pixel", "dgcnn", ["model.upsample=false", "model.semantic_labels=true"]),
         ("pixel_to_point", "pointnet", ["model.upsample=false"]),
@@ -62,6 +69,25 @@ def test_multimodal_models_embed_both_branches(cfg_factory, small_batch, name, e
     assert model.uses_points
     with torch.no_grad():
         assert_embeddings(model, *embed(model, small_batch, labels="model.semantic_labels=true" in extra))
+
+
+@pytest.mark.parametrize("name", ["concat", "add", "point_to_pixel", "pixel_to_point"])
+@pytest.mark.parametrize("encoder", ["pointnet", "pointnet2", "dgcnn", "point_transformer"])
+def test_every_sensible_combination_builds_and_no_other(cfg_factory, name, encoder):
+    labels = encoder in ("pointnet", "point_transformer")  # both label settings across the encoders
+    overrides = [f"model={name}", f"model/point_encoder={encoder}", f"model.semantic_labels={str(labels).lower()}"]
+    point_level = name in ("point_to_pixel", "pixel_to_point")
+    if point_level:
+        overrides.append("model.upsample=false")
+    cfg = cfg_factory("summary", overrides)
+    with torch.device("meta"):
+        if point_level and encoder in ("pointnet2", "point_transformer"):
+            with pytest.raises(InputError, match="downsamples"):
+                build_model(cfg.model)
+            return
+        model = build_model(cfg.model)
+    assert model.point.name == encoder and (model.point.label_code is not None) == labels
+    assert (model.point.head is not None) == point_level  # the per-point form only for point-level fusion
 
 
 def test_gradients_reach_every_branch(cfg_factory, small_batch):

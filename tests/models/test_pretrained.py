@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 import torchvision
@@ -18,10 +19,11 @@ def resnet18_state() -> dict[str, torch.Tensor]:
 
 
 def test_places365_style_checkpoint_loads_by_name(tmp_path, resnet18_state):
-    # Places365 publishes {"epoch", "arch", "state_dict": {"module.conv1.weight": ...}} (DataParallel keys)
+    # Places365 publishes {"epoch", "arch", "state_dict": {"module.conv1.weight": ...}, "best_prec1"}
+    # (DataParallel keys; the score may be a NumPy scalar)
     path = tmp_path / "resnet18_places365.pth.tar"
-    torch.save({"epoch": 90, "arch": "resnet18", "state_dict": {f"module.{k}": v for k, v in resnet18_state.items()}},
-               path)
+    state = {f"module.{k}": v for k, v in resnet18_state.items()}
+    torch.save({"epoch": 90, "arch": "resnet18", "state_dict": state, "best_prec1": np.float64(54.7)}, path)
     backbone = ResNetBackbone("resnet18", 8, pretrained=str(path), branch="tile")
     own = backbone.state_dict()
     assert torch.equal(own["conv1.weight"], resnet18_state["conv1.weight"])
