@@ -19,6 +19,7 @@ import numpy as np
 import shapely
 from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
+from tqdm import tqdm
 
 from geoloc.maps.features import as_features
 from geoloc.views import distractors
@@ -103,9 +104,8 @@ class Scene:
         index_of = {id(f): i for i, f in enumerate(world.features)}
         solids = SolidTable()
         walls, building_solids, building_keys = [], [], []
-        for f in features:
-            if f.category != BUILDINGS:
-                continue
+        buildings = [f for f in features if f.category == BUILDINGS]
+        for f in tqdm(buildings, desc="views: walls", unit="building", disable=len(buildings) < 5000, leave=False):
             if not np.isfinite(f.height) or f.height <= max(f.min_height, 0.0):
                 log.warning("views: building %s has height %s <= min_height %s; not drawn", f.osm_id, f.height,
                             f.min_height)

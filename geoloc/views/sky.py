@@ -6,7 +6,8 @@ World's latitude (the usual declination / hour-angle formulas); the weather (``c
 ``overcast`` with the configured weights) sets the cloud cover, the visibility (fog distance),
 and the balance of direct sun and diffuse sky light. The sky is a zenith-to-horizon gradient that
 warms as the sun sets, a glow around the sun, and a cloud layer at ``CLOUD_HEIGHT_M`` textured by
-fractal noise at the point where each pixel's ray meets it.
+fractal noise at the point where each pixel's ray meets it. Written by hand: no solar-position or
+sky-model library is in the environment, and degree-level accuracy is all a sky needs.
 """
 
 from __future__ import annotations

@@ -7,7 +7,8 @@ map tile and the point cloud draw, so the asphalt in a panorama is exactly as wi
 
 A *junction* is a road vertex where three or more road segments meet (two or more ways crossing,
 or a T); its clear radius is half the widest incident road plus a margin, the box in which no
-lane line is painted and beyond which crosswalks start.
+lane line is painted and beyond which crosswalks start. Written by hand over shapely geometries (the
+world stage's street graph links locations, not road vertices).
 """
 
 from __future__ import annotations
@@ -101,8 +102,7 @@ def find_junctions(streets: list[Street]) -> Junctions:
     street_of, position, count_of = np.concatenate(street_of), np.concatenate(position), np.concatenate(count_of)
     # A vertex shared by several ways is the same OSM node: identical coordinates (to the centimetre).
     keys = np.round(xy * 100.0).astype(np.int64)
-    _, vertex, = np.unique(keys, axis=0, return_inverse=True)[:2]
-    vertex = vertex.reshape(-1)
+    vertex = np.unique(keys, axis=0, return_inverse=True)[1].reshape(-1)
     degree_each = np.where((position == 0) | (position == count_of - 1), 1, 2)
     degree = np.bincount(vertex, weights=degree_each)
     is_junction = degree[vertex] >= 3

@@ -2,7 +2,8 @@
 
 A tile is white noise shaped by a 1/f^beta spectrum (numpy's FFT), so it tiles seamlessly and has
 detail at every scale; looking it up at metres / texel_m (wrapped) textures ground, facades,
-foliage and clouds without any image file.
+foliage and clouds without any image file. Written by hand (numpy's FFT): no library here makes
+tileable noise.
 """
 
 from __future__ import annotations
