@@ -96,14 +96,17 @@ def draw_conditions(rng: np.random.Generator, cfg: AppearanceConfig, latitude_de
     sun_colour = np.array([1.0, 0.96, 0.90]) * (1 - low) + np.array([1.0, 0.70, 0.45]) * low
     cloud_cover = cover[0] + (cover[1] - cover[0]) * u[3]
     visibility = vis[0] + (vis[1] - vis[0]) * u[4]
-    exposure = float(np.exp2(cfg.exposure_stops * (2.0 * u[5] - 1.0) * 1.7)) / max(0.55 + 0.45 * dim, 0.6)
+    direct_now = direct * dim * max(np.sin(np.deg2rad(max(el, 0.0))) ** 0.3, 0.0)
+    ambient_now = ambient * (0.5 + 0.5 * dim)
+    # Auto exposure: a level horizontal surface comes out about as bright whatever the light, jittered.
+    level = ambient_now + 0.8 * direct_now * max(np.sin(np.deg2rad(el)), 0.0)
+    exposure = float(np.exp2(cfg.exposure_stops * (2.0 * u[5] - 1.0) * 1.7) * np.clip(1.05 / level, 0.8, 1.8))
     blur = cfg.blur_deg[0] + (cfg.blur_deg[1] - cfg.blur_deg[0]) * u[6]
     return Conditions(
         sun_azimuth=az, sun_elevation=el, weather=weather, cloud_cover=float(cloud_cover),
         visibility_m=float(visibility), zenith=zenith * dim ** 0.5, horizon=horizon * dim ** 0.3,
         haze=horizon * dim ** 0.3 * 0.95, sun_colour=sun_colour,
-        direct=direct * dim * max(np.sin(np.deg2rad(max(el, 0.0))) ** 0.3, 0.0),
-        ambient=ambient * (0.5 + 0.5 * dim), exposure=exposure,
+        direct=direct_now, ambient=ambient_now, exposure=exposure,
         cloud_offset=np.array([u[7], u[8]]) * 20000.0, blur_deg=float(blur),
         warm_windows=0.25 * low * (1.0 if el < 6 else 0.3),
     )
