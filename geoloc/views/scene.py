@@ -63,7 +63,7 @@ def tree_circles(xy: np.ndarray, key: np.ndarray, style: int, solids: SolidTable
         return Circles()
     u = [hash_uniform(key, salt=40 + s) for s in range(4)]
     trunk_h = {STREET_TREE: 2.0 + 1.2 * u[0], PARK_TREE: 1.8 + 1.8 * u[0], FOREST_TREE: 3.0 + 3.0 * u[0]}[style]
-    crown_r = {STREET_TREE: 1.6 + 1.5 * u[1], PARK_TREE: 2.2 + 2.5 * u[1], FOREST_TREE: 1.8 + 1.8 * u[1]}[style]
+    crown_r = {STREET_TREE: 1.4 + 1.2 * u[1], PARK_TREE: 2.2 + 2.5 * u[1], FOREST_TREE: 1.8 + 1.8 * u[1]}[style]
     crown_h = crown_r * (0.9 + 0.5 * u[2]) * (1.5 if style == FOREST_TREE else 1.0)
     trunk_r = 0.10 + 0.12 * u[3]
     mid = trunk_h + 0.8 * crown_h
