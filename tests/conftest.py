@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, open_dict
+from prepared_city import SMALL_CITY, run_prepare
 
 from geoloc.apps.runtime import CONF_DIR
 
@@ -61,3 +63,13 @@ def published_routes() -> Path:
     if not PUBLISHED_ROUTES.is_dir():
         pytest.skip(f"published routes not found at {PUBLISHED_ROUTES}")
     return PUBLISHED_ROUTES
+
+
+@pytest.fixture(scope="session")
+def prepared_dataset(tmp_path_factory) -> Path:
+    """A complete dataset written by ``geoloc-prepare`` for the small synthetic city (built once)."""
+    root = tmp_path_factory.mktemp("prepared") / "small-city"
+    run_prepare(root, SMALL_CITY)
+    manifest = json.loads((root / "manifest.json").read_text())
+    assert manifest["complete"], manifest
+    return root

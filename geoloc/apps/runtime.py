@@ -50,6 +50,14 @@ def sweep_name(sweep: str | None, experiment: str | None) -> str:
     return path_safe(experiment) if experiment else "adhoc"
 
 
+def dataset_name(city: str | None, osm_path: str | None, seed: int) -> str:
+    """Default dataset folder name: ``<city>-seed<seed>``, the city from the OSM file name when unset."""
+    if not city:
+        stem = Path(str(osm_path)).name.split(".")[0] if osm_path else "world"
+        city = re.sub(r"[^a-z0-9_]", "_", stem.lower())
+    return f"{path_safe(city)}-seed{seed}"
+
+
 def _register(name: str, fn: Callable) -> None:
     if not OmegaConf.has_resolver(name):
         OmegaConf.register_new_resolver(name, fn)
@@ -58,6 +66,7 @@ def _register(name: str, fn: Callable) -> None:
 _register("geoloc_path_safe", path_safe)
 _register("geoloc_run_name", run_name)
 _register("geoloc_sweep_name", sweep_name)
+_register("geoloc_dataset_name", dataset_name)
 
 
 def task_wrapper(app: str) -> Callable[[Callable[[DictConfig], Any]], Callable[[DictConfig], Any]]:

@@ -40,6 +40,7 @@ from geoloc.data.layout import DatasetLayout
 from geoloc.errors import InputError
 from geoloc.prepare.manifest import Manifest, file_sha256, folder_sha256
 from geoloc.world.frames import bearing_deg
+from geoloc.world.routes import area_graph
 from geoloc.world.world import World
 
 log = logging.getLogger(__name__)
@@ -213,27 +214,9 @@ def write_graph(world: World, layout: DatasetLayout) -> None:
             ),
         )
         if area.routes is not None:
-            ptr, idx = area_graph(world, rows)
+            ptr, idx = area_graph(loc, rows)
             with atomic_write(layout.routes(area.name), "wb") as f:
                 np.savez(f, test_routes=np.asarray(area.routes, np.int64), neighbor_ptr=ptr, neighbor_idx=idx)
-
-
-def area_graph(world: World, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The area's own directed graph in its row order: links leaving the area are dropped.
-
-    ``rows`` (K,) global rows -> CSR ``neighbor_ptr (K + 1,)``, ``neighbor_idx (E,)`` of local rows.
-    """
-    loc = world.locations
-    local = np.full(len(loc), -1, np.int64)
-    local[rows] = np.arange(rows.size)
-    ptr = [0]
-    idx: list[int] = []
-    for g in rows:
-        kept = local[loc.neighbors(int(g))]
-        kept = kept[kept >= 0]
-        idx.extend(kept.tolist())
-        ptr.append(len(idx))
-    return np.asarray(ptr, np.int64), np.asarray(idx, np.int64)
 
 
 # -- stage 3: the city cloud ---------------------------------------------------------------------
@@ -290,11 +273,6 @@ def _render_one(g: int) -> None:
         f.write(data)
 
 
-def _worker_init(kind: str, cfg: dict[str, Any]) -> None:
-    global _RENDERER
-    _RENDERER = _make_renderer(kind, _WORLD, cfg)
-
-
 def _worker_batch(rows: Sequence[int]) -> int:
     for g in rows:
         _render_one(int(g))
@@ -319,17 +297,19 @@ def _stage_render(world: World, layout: DatasetLayout, cfg: DictConfig, rows: np
         log.info("%s: %d of %d already on disk", kind, rows.size - todo.size, rows.size)
     if todo.size == 0:
         return
-    plain = OmegaConf.to_container(cfg, resolve=True)
     _WORLD, _JOB = world, {"layout": layout, "kind": kind}
+    # Built once here and inherited by the forked workers: the panorama renderer's scene and
+    # ground raster are shared copy-on-write; Mapnik maps are built lazily in each process.
+    _RENDERER = _make_renderer(kind, world, OmegaConf.to_container(cfg, resolve=True))
+    if kind == "panoramas":
+        _RENDERER.prepare_ground(todo)
     bar = tqdm(total=int(todo.size), desc=kind, unit=kind[:-1] if kind == "tiles" else "pano", dynamic_ncols=True)
     try:
         if workers == 1:
-            _worker_init(kind, plain)
             for batch in _batches(todo, 32):
                 bar.update(_worker_batch(batch))
         else:
-            ctx = multiprocessing.get_context("fork")
-            with ctx.Pool(workers, initializer=_worker_init, initargs=(kind, plain)) as pool:
+            with multiprocessing.get_context("fork").Pool(workers) as pool:
                 for n in pool.imap_unordered(_worker_batch, _batches(todo, 32)):
                     bar.update(n)
     finally:

@@ -61,7 +61,10 @@ def load_world(osm_path: Path, cfg: Mapping[str, Any] | DictConfig | WorldConfig
     areas = layout_areas(locations.xy, extract.districts, wc, log)
     for area in areas:
         if area.split == "test":
-            area.routes = area_routes(locations, area.indices, wc.routes_per_area, wc.route_length, wc.seed, area.name)
+            area.routes = area_routes(
+                locations, area.indices, wc.routes_per_area, wc.route_length, wc.seed, area.name,
+                warn=lambda message: log.add("routes", message),
+            )
     return World(
         city=city,
         source=osm_path,

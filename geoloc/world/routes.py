@@ -5,14 +5,17 @@ re-indexed to rows of ``Area.indices``. A route of T steps starts at a uniformly
 moves, T - 1 times, to a uniformly drawn out-neighbour not yet on the route. A walk that reaches a
 location with no unvisited neighbour in the area (a dead end, the area's border, a one-way loop)
 is **discarded and restarted** from a new random location; if ``max_tries_per_route`` x R walks
-give fewer than R routes, or the area has fewer than T locations, the area cannot hold the routes
-and an ``InputError`` names it. The generator is seeded by (seed, area name), so each area's routes
+give fewer than R routes, or the area has fewer than T locations, the area cannot hold routes of T
+steps. ``area_routes`` then falls back to the longest length T / 2, T / 4, ... (at least 2) that
+the area can hold and records a warning; an area that cannot hold even 2-step routes is an
+``InputError`` naming it. The generator is seeded by (seed, area name), so each area's routes
 do not depend on the others.
 """
 
 from __future__ import annotations
 
 import zlib
+from collections.abc import Callable
 
 import numpy as np
 
@@ -20,6 +23,11 @@ from geoloc.errors import InputError
 from geoloc.world.world import Locations
 
 MAX_TRIES_PER_ROUTE = 200
+MIN_ROUTE_LENGTH = 2
+
+
+class RouteError(InputError):
+    """An area's street graph cannot hold the routes asked for."""
 
 
 def area_graph(locations: Locations, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -58,7 +66,7 @@ def random_walks(
     if n_routes == 0:
         return np.zeros((0, length), np.int64)
     if k < length:
-        raise InputError(
+        raise RouteError(
             f"area {area!r} has {k} locations, too few for a {length}-step route "
             "(lower world.route_length or enlarge the area)"
         )
@@ -69,7 +77,7 @@ def random_walks(
     budget = max_tries_per_route * n_routes
     while len(routes) < n_routes:
         if tries >= budget:
-            raise InputError(
+            raise RouteError(
                 f"area {area!r}: only {len(routes)} of {n_routes} walks of {length} steps without revisits found in "
                 f"{tries} tries; its street graph is too small or fragmented (lower world.route_length)"
             )
@@ -89,8 +97,27 @@ def random_walks(
 
 
 def area_routes(
-    locations: Locations, indices: np.ndarray, n_routes: int, length: int, seed: int, area: str
+    locations: Locations,
+    indices: np.ndarray,
+    n_routes: int,
+    length: int,
+    seed: int,
+    area: str,
+    warn: Callable[[str], None] | None = None,
 ) -> np.ndarray:
-    """Routes of one area as rows of ``indices``: (R, T) int64."""
+    """Routes of one area as rows of ``indices``: (R, T) int64, T shortened (with a warning) if it must be."""
     ptr, idx = area_graph(locations, indices)
-    return random_walks(ptr, idx, n_routes, length, seed, area)
+    tried, first_error = length, ""
+    while True:
+        try:
+            routes = random_walks(ptr, idx, n_routes, tried, seed, area)
+        except RouteError as e:
+            if tried == length:
+                first_error = str(e)
+            if tried // 2 < MIN_ROUTE_LENGTH:
+                raise RouteError(f"{first_error}; not even {tried}-step routes fit") from None
+            tried //= 2
+            continue
+        if tried != length and warn is not None:
+            warn(f"area {area!r}: routes shortened from {length} to {tried} steps ({first_error})")
+        return routes

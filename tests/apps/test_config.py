@@ -8,17 +8,17 @@ from geoloc.apps.runtime import MAX_NAME, path_safe, run_name, sweep_name
 
 
 def test_prepare_config_composes_with_outputs_under_tmp(cfg_factory, tmp_path):
-    cfg = cfg_factory("prepare", ["seed=7"])
+    cfg = cfg_factory("prepare", ["world.seed=7"])
     assert cfg.task_name == "prepare"
-    assert cfg.seed == 7
+    assert cfg.seed == 7 and cfg.world.seed == 7
     run_dir = cfg.hydra.run.dir
-    assert run_dir == f"{tmp_path}/outputs/prepare/default/seed=7"
+    assert run_dir == f"{tmp_path}/outputs/prepare/default/world.seed=7"
     assert OmegaConf.to_container(cfg.paths, resolve=True)["output_dir"] == f"{tmp_path}/run"
 
 
 def test_location_overrides_stay_out_of_folder_names(cfg_factory, tmp_path):
-    cfg = cfg_factory("prepare", ["dataset_dir=/somewhere/else", "seed=1"])
-    assert cfg.hydra.run.dir.endswith("/prepare/default/seed=1")
+    cfg = cfg_factory("prepare", ["dataset_dir=/somewhere/else", "world.seed=1"])
+    assert cfg.hydra.run.dir.endswith("/prepare/default/world.seed=1")
     cfg = cfg_factory("prepare", ["dataset_dir=/somewhere/else"])
     assert cfg.hydra.run.dir.endswith("/prepare/default/base")
 

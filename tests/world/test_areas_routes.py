@@ -11,7 +11,7 @@ from geoloc.errors import InputError
 from geoloc.world.areas import auto_areas, district_areas
 from geoloc.world.config import world_config
 from geoloc.world.osm_reader import District
-from geoloc.world.routes import area_graph, random_walks
+from geoloc.world.routes import area_graph, area_routes, random_walks
 from geoloc.world.warning_log import WarningLog
 from geoloc.world.world import Locations
 
@@ -126,6 +126,24 @@ def test_a_stuck_walk_restarts_and_an_area_that_cannot_hold_routes_is_an_error()
     idx = idx[:0]
     with pytest.raises(InputError, match="'islands'.*0 of 5 walks"):
         random_walks(ptr, idx, 5, 40, seed=0, area="islands")
+
+
+def test_an_area_too_small_for_full_routes_gets_shorter_ones_with_a_warning():
+    # a ring of 25 holds no 40-step walk; the longest halving that fits is 20 steps
+    ptr, idx = _chain_graph(25, ring=True)
+    loc = Locations(
+        np.array([f"p{i}" for i in range(25)], dtype=object), np.zeros((25, 2)), np.zeros(25), np.zeros(25),
+        np.zeros(25), ptr, idx,
+    )
+    warnings: list[str] = []
+    routes = area_routes(loc, np.arange(25), 10, 40, seed=0, area="ring", warn=warnings.append)
+    assert routes.shape == (10, 20)
+    assert len(warnings) == 1 and "from 40 to 20 steps" in warnings[0] and "'ring'" in warnings[0]
+    # a graph without links cannot hold even 2-step routes: the error stands
+    loc.neighbor_ptr = np.zeros(26, np.int64)
+    loc.neighbor_idx = np.zeros(0, np.int64)
+    with pytest.raises(InputError, match="'islands' has 25 locations.*not even 2-step routes fit"):
+        area_routes(loc, np.arange(25), 5, 40, seed=0, area="islands")
 
 
 def test_area_graph_keeps_links_inside_the_area_in_its_own_rows():
