@@ -20,6 +20,7 @@ from geoloc.errors import InputError
 
 CHECKPOINT_DIR = "checkpoints"
 LAST = "last.ckpt"
+LATEST = "latest.ckpt"  # what last.ckpt links to
 BEST = "best.ckpt"
 SHOWN = 6  # keys listed per kind of mismatch
 
@@ -86,6 +87,9 @@ def resolve_ckpt_path(ckpt_path: str | None, run_dir: str | Path) -> Path | None
         path = checkpoint_dir(run_dir) / (LAST if name == "last" else BEST)
         if path.is_file():
             return path
+        latest = checkpoint_dir(run_dir) / LATEST
+        if name == "last" and latest.is_file():  # killed while the link was being replaced
+            return latest
         if name == "best":
             raise InputError(f"ckpt_path=best: {path} does not exist")
         return None

@@ -23,17 +23,20 @@ FORWARDS = {"panorama": 0}
 
 
 class TinyModel(nn.Module):
-    """panorama (B, 3, 4, 8) -> (B, D); tile (B, 3, 4, 4) [+ points (B, N, 3)] -> (B, D). With batch norm + dropout."""
+    """panorama (B, 3, H, W) -> (B, D); tile (B, 3, S, S) [+ points (B, N, 3)] -> (B, D). Batch norm + dropout.
+
+    Images of any size are average-pooled to 4 x 8 (panorama) and 4 x 4 (tile) first.
+    """
 
     def __init__(self, embedding_dim: int = 8, uses_points: bool = False, batch_norm: bool = True,
                  dropout: float = 0.0, nan_at_call: int | None = None, **_: Any) -> None:
         super().__init__()
         self.embedding_dim = embedding_dim
         self.uses_points = uses_points
-        self.pano = nn.Sequential(nn.Flatten(), nn.Linear(3 * 4 * 8, 16),
+        self.pano = nn.Sequential(nn.AdaptiveAvgPool2d((4, 8)), nn.Flatten(), nn.Linear(3 * 4 * 8, 16),
                                   nn.BatchNorm1d(16) if batch_norm else nn.Identity(), nn.ReLU(),
                                   nn.Dropout(dropout), nn.Linear(16, embedding_dim))
-        self.tile = nn.Sequential(nn.Flatten(), nn.Linear(3 * 4 * 4, 16),
+        self.tile = nn.Sequential(nn.AdaptiveAvgPool2d((4, 4)), nn.Flatten(), nn.Linear(3 * 4 * 4, 16),
                                   nn.BatchNorm1d(16) if batch_norm else nn.Identity(), nn.ReLU(),
                                   nn.Linear(16, embedding_dim))
         self.point = nn.Linear(3, embedding_dim) if uses_points else None

@@ -1,0 +1,1 @@
+# No callbacks: no checkpoints (geoloc-train then tests the final weights).

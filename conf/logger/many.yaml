@@ -1,0 +1,5 @@
+# CSV, TensorBoard and Weights & Biases (offline) together.
+defaults:
+  - csv
+  - tensorboard
+  - wandb

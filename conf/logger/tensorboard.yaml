@@ -1,0 +1,9 @@
+# TensorBoard event files under the run folder: tensorboard --logdir <run folder>/tensorboard
+tensorboard:
+  _target_: lightning.pytorch.loggers.tensorboard.TensorBoardLogger
+  save_dir: ${paths.output_dir}/tensorboard
+  name: null
+  version: ""
+  log_graph: false
+  default_hp_metric: false
+  prefix: ""

@@ -1,0 +1,70 @@
+# geoloc-train: fit, validate every epoch, test the best checkpoint, write metrics.json.
+#   geoloc-train dataset_dir=<folder> model=pixel_to_point [scale=cpu] [trainer.max_epochs=<n>] [seed=<n>]
+# Without dataset_dir the default synthetic city is prepared first (conf/prepare.yaml) and used.
+# Resume a killed run with the same command plus ckpt_path=last.
+defaults:
+  - data: generated
+  - model: pixel_to_point
+  - callbacks: default
+  - logger: csv
+  - trainer: default
+  - paths: default
+  - extras: default
+  - hydra: default
+  - optimizer: asam
+  - scale: paper
+  # per-model deltas of a scale (point-encoder widths), where the model has any
+  - optional scale/model: ${scale}_${model}
+  - _self_
+  - experiment: null
+  - hparams_search: null
+  - optional local: default
+  - debug: null
+
+task_name: train
+# The dataset folder (published layout); null: the default synthetic city, prepared if missing.
+dataset_dir: null
+# Overrides of conf/prepare.yaml for that default city (e.g. [world.extent_m=800]).
+prepare_overrides: []
+seed: 0
+# null: a fresh run (refused when the run folder already holds checkpoints, unless overwrite=true);
+# last: resume the run folder's last checkpoint (or start when there is none); or a checkpoint path.
+ckpt_path: null
+overwrite: false
+train: true
+test: true
+# What the sweepers optimise (the value geoloc-train returns): the best validation top-1 by default.
+optimized_metric: val/recall@1
+# Shown in metrics.json as config_name; null: the experiment's name, else model=<choice>.
+config_name: null
+
+# The paper's loss: three symmetric InfoNCE terms (cosine similarity / temperature), weights 1, 1, 1.
+loss:
+  temperature: 0.07
+  weight_pano: 1.0
+  weight_map: 1.0
+  weight_cross: 1.0
+  # Beyond the paper (off): negatives from every DDP rank; negatives closer than r metres left out.
+  gather_distributed: false
+  neighbour_radius_m: 0.0
+
+# Cosine annealing to 0, stepped once per epoch; T_max null = trainer.max_epochs.
+scheduler:
+  _target_: torch.optim.lr_scheduler.CosineAnnealingLR
+  _partial_: true
+  T_max: null
+  eta_min: 0.0
+
+# Test-time evaluation (geoloc.evaluation): PCA sizes, culling, recall ks.
+evaluation:
+  retrieval_dim: 128
+  route_dim: 16
+  culling: 50.0          # % of candidate routes kept per step (null: no culling)
+  culling_min_routes: 100
+  recall_ks: [1, 5, 10]
+  export_embeddings: true
+
+# The data module feeds the sizes the model expects.
+data:
+  panorama_size: ${model.panorama_size}
+  tile_size: ${model.tile_size}

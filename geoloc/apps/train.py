@@ -1,0 +1,221 @@
+"""``geoloc-train``: fit, validate every epoch, test the best checkpoint, write metrics.json.
+
+    geoloc-train dataset_dir=<folder> model=pixel_to_point [scale=cpu] [trainer.max_epochs=<n>] [seed=<n>]
+    geoloc-train ... ckpt_path=last          # resume the run folder's last checkpoint exactly
+    geoloc-train -m sweep=<name>             # a multirun; each job returns its optimized_metric
+
+Without ``dataset_dir`` the default synthetic city is prepared first (``conf/prepare.yaml``, with
+``prepare_overrides``) and trained on. The run folder holds ``checkpoints/best.ckpt`` (best
+validation top-1) and ``checkpoints/last.ckpt``, the loggers' files, ``embeddings/<area>.npz``,
+``metrics.json`` and ``metrics.md``.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import hydra
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from geoloc.apps.runtime import CONF_DIR, path_safe, task_wrapper
+from geoloc.errors import InputError
+
+log = logging.getLogger("geoloc.train")
+
+# Lightning warns that manual optimisation saves the weights after the step; that is what resuming needs.
+_EXPECTED_WARNINGS = (
+    "Using ModelCheckpoint with manual optimization and every_n_train_steps",
+    "The '(train|val|test)_dataloader' does not have many workers",
+)
+
+
+# What a run writes into its folder besides Hydra's own files (removed by overwrite=true).
+RUN_OUTPUTS = ("checkpoints", "csv", "tensorboard", "wandb", "embeddings", "metrics.json", "metrics.md")
+
+
+def _plain(node: Any) -> Any:
+    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+
+
+def config_name(cfg: DictConfig) -> str:
+    """The run's name in metrics.json: ``config_name``, else the experiment, else ``model=<choice>``."""
+    if cfg.get("config_name"):
+        return str(cfg.config_name)
+    choices: Mapping[str, Any] = {}
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        choices = HydraConfig.get().runtime.choices
+    except ValueError:
+        pass
+    if choices.get("experiment"):
+        return str(choices["experiment"])
+    model = choices.get("model") or OmegaConf.select(cfg, "model.name") or "model"
+    return f"model={model}"
+
+
+def ensure_dataset(cfg: DictConfig) -> Path:
+    """The dataset folder to train on: ``dataset_dir``, or the default synthetic city (prepared if needed)."""
+    if cfg.get("dataset_dir"):
+        root = Path(str(cfg.dataset_dir)).expanduser()
+        if not root.is_dir():
+            raise InputError(f"dataset_dir={root}: folder not found (geoloc-prepare writes one)")
+        return root.resolve()
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from geoloc.prepare.pipeline import prepare_dataset
+
+    overrides = [str(o) for o in (cfg.get("prepare_overrides") or [])]
+    name = "default" if not overrides else path_safe(",".join(overrides))
+    overrides.append(f"dataset_dir={Path(str(cfg.paths.data_root)) / name}")
+    if GlobalHydra.instance().is_initialized():
+        prepare_cfg = compose("prepare", overrides=overrides)
+    else:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            prepare_cfg = compose("prepare", overrides=overrides)
+    log.info("no dataset_dir given: preparing the default synthetic city in %s", prepare_cfg.dataset_dir)
+    return prepare_dataset(prepare_cfg).path.parent.resolve()
+
+
+def _instantiate_group(group: DictConfig | None, what: str) -> list[Any]:
+    """Every ``_target_`` entry of a callbacks / logger group; an entry without one is an error."""
+    objects: list[Any] = []
+    if not group:
+        return objects
+    for key, conf in group.items():
+        if conf is None:
+            continue
+        if not isinstance(conf, DictConfig) or "_target_" not in conf:
+            raise InputError(f"{what}.{key} has no _target_ (set it to null to drop the entry)")
+        objects.append(hydra.utils.instantiate(conf))
+    return objects
+
+
+def _guard_run_folder(cfg: DictConfig, run_dir: Path, ckpt: Path | None) -> None:
+    """A fresh run must not overwrite another run's checkpoints unless asked to."""
+    folder = run_dir / "checkpoints"
+    if ckpt is not None or not cfg.get("train", True) or not folder.is_dir() or not any(folder.glob("*.ckpt")):
+        return
+    if cfg.get("overwrite"):
+        log.info("overwrite=true: removing the earlier run's checkpoints, logs and results in %s", run_dir)
+        for name in RUN_OUTPUTS:
+            path = run_dir / name
+            if path.is_dir():
+                shutil.rmtree(path)
+            elif path.exists():
+                path.unlink()
+        return
+    raise InputError(
+        f"{run_dir} already holds checkpoints of a run; resume it with ckpt_path=last, start it over with "
+        "overwrite=true, or choose another run folder (hydra.run.dir=...)"
+    )
+
+
+def _model_modalities(cfg: DictConfig, uses_points: bool) -> None:
+    modalities = list(cfg.data.get("modalities") or ["panorama", "tile", "points"])
+    if not uses_points and "points" in modalities:
+        modalities.remove("points")  # a 2-D model: the point crops are neither read nor sampled
+    with open_dict(cfg):
+        cfg.data.modalities = modalities
+
+
+def _best_checkpoint(trainer: Any) -> tuple[str | None, float | None]:
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    for callback in trainer.callbacks:
+        if isinstance(callback, ModelCheckpoint) and callback.monitor is not None and callback.best_model_path:
+            score = callback.best_model_score
+            return callback.best_model_path, None if score is None else float(score)
+    return None, None
+
+
+def run(cfg: DictConfig) -> tuple[dict[str, Any], Any]:
+    """Fit and test as ``cfg`` says; returns (metric values, the trainer)."""
+    import lightning as L
+
+    from geoloc.training.checkpoints import resolve_ckpt_path
+    from geoloc.training.module import GeolocLightningModule
+
+    if cfg.extras.get("ignore_warnings"):
+        warnings.filterwarnings("ignore")
+    for message in _EXPECTED_WARNINGS:
+        warnings.filterwarnings("ignore", message=message)
+
+    run_dir = Path(str(cfg.paths.output_dir))
+    ckpt = resolve_ckpt_path(cfg.get("ckpt_path"), run_dir)
+    if str(cfg.get("ckpt_path")) == "last" and ckpt is None:
+        log.info("ckpt_path=last: %s holds no checkpoint yet, starting from scratch", run_dir / "checkpoints")
+    _guard_run_folder(cfg, run_dir, ckpt)
+
+    dataset_dir = ensure_dataset(cfg)
+    with open_dict(cfg):
+        cfg.data.root = str(dataset_dir)
+    if cfg.extras.get("print_config"):
+        from lightning.pytorch.utilities import rank_zero_info
+
+        rank_zero_info(OmegaConf.to_yaml(cfg, resolve=True))
+
+    L.seed_everything(int(cfg.seed), workers=True)
+    module = GeolocLightningModule(model=_plain(cfg.model), optimizer=_plain(cfg.optimizer),
+                                   scheduler=_plain(cfg.get("scheduler")), loss=_plain(cfg.get("loss")),
+                                   evaluation=_plain(cfg.get("evaluation")))
+    _model_modalities(cfg, bool(getattr(module.model, "uses_points", True)))
+    datamodule = hydra.utils.instantiate(cfg.data)
+    callbacks = _instantiate_group(cfg.get("callbacks"), "callbacks")
+    loggers = _instantiate_group(cfg.get("logger"), "logger")
+    trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    for logger in trainer.loggers:
+        logger.log_hyperparams({k: _plain(cfg.get(k)) for k in
+                                ("model", "data", "optimizer", "scheduler", "loss", "trainer", "seed")})
+
+    module.results_dir = run_dir
+    module.run_info = {"config_name": config_name(cfg), "ckpt_path": None}
+    if cfg.get("train", True):
+        trainer.fit(module, datamodule=datamodule, ckpt_path=str(ckpt) if ckpt else None, weights_only=True)
+    values: dict[str, Any] = {k: float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
+    best_path, best_score = _best_checkpoint(trainer)
+    monitor = next((c.monitor for c in trainer.callbacks if getattr(c, "monitor", None)), None)
+    if best_score is not None and monitor:
+        values[monitor] = best_score
+    if cfg.get("test", True):
+        test_ckpt = best_path or (str(ckpt) if ckpt and not cfg.get("train", True) else None)
+        if test_ckpt is None:
+            log.info("no best checkpoint (checkpointing off or no validation): testing the final weights")
+        module.run_info["ckpt_path"] = test_ckpt
+        trainer.test(module, datamodule=datamodule, ckpt_path=test_ckpt, weights_only=True)
+        values.update({k: float(v) for k, v in trainer.callback_metrics.items()
+                       if k.startswith("test/") and v.numel() == 1})
+        log.info("metrics: %s", run_dir / "metrics.json")
+    return values, trainer
+
+
+@task_wrapper("geoloc-train")
+def train(cfg: DictConfig) -> float | None:
+    from geoloc.training.callbacks import NonFiniteLossError
+
+    try:
+        values, _ = run(cfg)
+    except NonFiniteLossError as e:
+        raise InputError(str(e)) from e
+    name = cfg.get("optimized_metric")
+    if not name:
+        return None
+    if name not in values:
+        log.warning("optimized_metric=%s was not logged (logged: %s)", name, ", ".join(sorted(values)) or "none")
+        return None
+    return values[name]
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="train", version_base="1.3")
+def main(cfg: DictConfig) -> float | None:
+    return train(cfg)
+
+
+if __name__ == "__main__":
+    main()

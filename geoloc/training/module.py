@@ -1,0 +1,357 @@
+"""``GeolocLightningModule``: one LightningModule for every model config.
+
+Training (manual optimisation, so (A)SAM can take its two passes): each batch holds V = 2
+augmented views per modality, ``(B, 2, ...)``; both views go through the model as one batch of
+2B, and the three symmetric InfoNCE terms (``losses.py``) are weighted and summed. AdamW / Adam
+take one step; (A)SAM perturbs the weights with the first gradient and steps with the gradient at
+the perturbed weights, batch-norm statistics frozen in that second pass. The scheduler (cosine
+annealing to 0) is stepped by hand once per epoch. A NaN or infinite loss stops training before
+any weight is updated with it (``NonFiniteLossError``), so the last checkpoint stays good.
+
+Validation (each epoch) embeds the validation area's queries and maps (one view, no augmentation)
+and logs ``val/recall@1`` etc. on the full embeddings, as the paper selects its epoch. Test embeds
+every test area (one dataloader each), writes its embedding file, and computes retrieval recall
+(PCA-128) and route accuracy (PCA-16, 50 % culling) with ``geoloc.evaluation``; rank 0 writes
+``metrics.json`` and ``metrics.md`` into ``results_dir``. Under DDP every rank's embeddings are
+gathered with their row ``index`` and duplicates from sampler padding dropped, so the metrics equal
+a single process's.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+from hydra.utils import instantiate
+from torch import Tensor
+
+from geoloc.data.atomic import atomic_write_text
+from geoloc.errors import InputError
+from geoloc.training.callbacks import NonFiniteLossError
+from geoloc.training.checkpoints import check_state_dict
+from geoloc.training.losses import MultiViewInfoNCE
+from geoloc.training.optimizers import (
+    build_optimizer,
+    build_scheduler,
+    frozen_batch_norm_statistics,
+    is_sharpness_aware,
+)
+
+log = logging.getLogger(__name__)
+
+DEFAULT_EVALUATION = {
+    "retrieval_dim": 128,  # PCA size of single-image retrieval (the paper's 128-D)
+    "route_dim": 16,  # PCA size of route localisation (the paper's 16-D)
+    "culling": 50.0,  # % of routes kept per step while more than `culling_min_routes` remain; null: none
+    "culling_min_routes": 100,
+    "recall_ks": [1, 5, 10],
+    "export_embeddings": True,  # write <results_dir>/embeddings/<area>.npz on test
+}
+
+
+MODEL_API = ("embed_panorama", "embed_map", "embedding_dim", "uses_points")
+
+
+def build_model(cfg: Mapping[str, Any]) -> torch.nn.Module:
+    """The model of a model config: ``geoloc.models``' builder for its configs, else any module with the API.
+
+    The API (docs/architecture.md, "Models"): ``embed_panorama``, ``embed_map``, ``embedding_dim``,
+    ``uses_points``.
+    """
+    plain = dict(cfg)
+    if str(plain.get("_target_", "")).startswith("geoloc.models."):
+        from geoloc.models.geoloc_model import build_model as build_geoloc_model
+
+        return build_geoloc_model(plain)
+    model = instantiate(plain)
+    missing = [name for name in MODEL_API if not hasattr(model, name)]
+    if missing or not isinstance(model, torch.nn.Module):
+        raise InputError(f"model._target_={plain.get('_target_')} does not build a model with the GeolocModel API "
+                         f"(missing: {', '.join(missing) or 'torch.nn.Module'})")
+    return model
+
+
+class GeolocLightningModule(L.LightningModule):
+    """Train, validate and test a ``GeolocModel`` built from a model config.
+
+    model: the model config (``conf/model/*.yaml``, resolved to plain containers);
+    optimizer, scheduler: ``_partial_`` configs (``conf/optimizer/*.yaml``; scheduler T_max null =
+    trainer.max_epochs); loss: ``MultiViewInfoNCE`` arguments; evaluation: see DEFAULT_EVALUATION.
+    Every argument is saved in the checkpoint, so ``from_checkpoint`` rebuilds the module alone.
+    """
+
+    def __init__(self, model: Mapping[str, Any], optimizer: Mapping[str, Any],
+                 scheduler: Mapping[str, Any] | None = None, loss: Mapping[str, Any] | None = None,
+                 evaluation: Mapping[str, Any] | None = None) -> None:
+        super().__init__()
+        self.save_hyperparameters(logger=False)
+        self.automatic_optimization = False
+        self.model = build_model(model)
+        self.criterion = MultiViewInfoNCE(**{k: v for k, v in dict(loss or {}).items() if k != "_target_"})
+        unknown = set(evaluation or {}) - set(DEFAULT_EVALUATION)
+        if unknown:
+            raise InputError(f"evaluation: unknown key(s) {sorted(unknown)}; known: {', '.join(DEFAULT_EVALUATION)}")
+        self.evaluation = {**DEFAULT_EVALUATION, **dict(evaluation or {})}
+        # Set by geoloc-train / geoloc-eval before testing (not hyper-parameters: they say where, not what).
+        self.results_dir: Path | None = None
+        self.run_info: dict[str, Any] = {"config_name": None, "ckpt_path": None}
+        self._embeddings: dict[int, list[tuple[Tensor, Tensor, Tensor]]] = {}
+        self.test_metrics: dict[str, dict[str, Any]] = {}
+
+    # -- embeddings ---------------------------------------------------------------------------------
+    def _map_inputs(self, batch: Mapping[str, Tensor], view: slice | int) -> dict[str, Tensor | None]:
+        """The map-branch inputs of the views ``view`` of ``batch``, views folded into the batch axis."""
+        def pick(key: str) -> Tensor | None:
+            if key not in batch or not getattr(self.model, "uses_points", False) and key != "tile":
+                return None
+            x = batch[key][:, view]
+            return x.flatten(0, 1) if isinstance(view, slice) else x
+        return {"tile": pick("tile"), "points": pick("points"), "labels": pick("labels"), "xyz": pick("xyz")}
+
+    def embed_views(self, batch: Mapping[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """Embeddings of every view: panorama ``(B, V, D)`` and map ``(B, V, D)``."""
+        b, v = batch["panorama"].shape[:2]
+        q = self.model.embed_panorama(batch["panorama"].flatten(0, 1))
+        r = self.model.embed_map(**self._map_inputs(batch, slice(None)))
+        return q.view(b, v, -1), r.view(b, v, -1)
+
+    def embed_first_view(self, batch: Mapping[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """Evaluation embeddings of the first view: panorama ``(B, D)`` and map ``(B, D)``."""
+        q = self.model.embed_panorama(batch["panorama"][:, 0])
+        r = self.model.embed_map(**self._map_inputs(batch, 0))
+        return q, r
+
+    # -- training -----------------------------------------------------------------------------------
+    def _loss(self, batch: Mapping[str, Tensor]) -> dict[str, Tensor]:
+        q, r = self.embed_views(batch)
+        if q.shape[1] != 2:
+            raise InputError(f"training needs 2 views per sample (data.views.train=2), got {q.shape[1]}")
+        return self.criterion(q, r, batch.get("lat"), batch.get("lon"))
+
+    def _check_finite(self, loss: Tensor, which: str, batch_idx: int) -> None:
+        finite = bool(torch.isfinite(loss.detach()).all())
+        if self.trainer.world_size > 1:
+            # every rank stops together, or the others would wait for it forever
+            finite = bool(self.trainer.strategy.reduce_boolean_decision(finite, all=True))
+        if finite:
+            return
+        where = getattr(self.trainer.checkpoint_callback, "dirpath", None)
+        raise NonFiniteLossError(
+            f"training stopped: the {which} loss is {loss.detach().float().item()} at epoch {self.current_epoch}, "
+            f"step {self.global_step} (batch {batch_idx}); no weight was updated with it"
+            + (f" and the checkpoints in {where} are from before it" if where else "")
+            + ". Try a lower optimizer.lr, or check the batch's data."
+        )
+
+    def _catch_up_scheduler(self) -> None:
+        # the schedule is a function of the epoch: after a resume from any point it is where it belongs
+        scheduler = self.lr_schedulers()
+        if scheduler is not None:
+            while scheduler.last_epoch < self.current_epoch:
+                scheduler.step()
+
+    def training_step(self, batch: Mapping[str, Tensor], batch_idx: int) -> Tensor:
+        self._catch_up_scheduler()
+        optimizer = self.optimizers()
+        terms = self._loss(batch)
+        self._check_finite(terms["loss"], "training", batch_idx)
+        optimizer.zero_grad()
+        self.manual_backward(terms["loss"])
+        if is_sharpness_aware(optimizer.optimizer):
+            def perturbed_pass() -> Tensor:
+                # (A)SAM's second pass at the perturbed weights: its batch statistics belong to weights the
+                # model never takes, so batch-norm running statistics are frozen (momentum 0) here.
+                with frozen_batch_norm_statistics(self.model):
+                    perturbed = self._loss(batch)["loss"]
+                self._check_finite(perturbed, "perturbed (second ASAM pass)", batch_idx)
+                self.manual_backward(perturbed)
+                return perturbed
+            optimizer.step(closure=perturbed_pass)
+        else:
+            optimizer.step()
+        b = batch["panorama"].shape[0]
+        self.log("train/loss", terms["loss"].detach(), prog_bar=True, on_step=True, on_epoch=True, batch_size=b)
+        for name in ("pano", "map", "cross"):
+            self.log(f"train/loss_{name}", terms[name].detach(), on_step=False, on_epoch=True, batch_size=b)
+        self.log("train/lr", optimizer.optimizer.param_groups[0]["lr"], on_step=True, on_epoch=False, batch_size=b)
+        return terms["loss"].detach()
+
+    def on_train_epoch_end(self) -> None:
+        scheduler = self.lr_schedulers()
+        if scheduler is not None and scheduler.last_epoch < self.current_epoch + 1:
+            scheduler.step()
+
+    def configure_optimizers(self) -> dict[str, Any]:
+        world = self.trainer.world_size if self._trainer is not None else 1
+        optimizer = build_optimizer(self.hparams.optimizer, self.parameters(), world_size=world)
+        if is_sharpness_aware(optimizer) and self._trainer is not None:
+            precision = str(self.trainer.precision)
+            if precision.startswith("16"):
+                raise InputError(
+                    f"trainer.precision={precision} scales the loss with a GradScaler, which cannot run ASAM's second "
+                    "pass (closure); use trainer.precision=bf16-mixed or 32, or optimizer=adamw"
+                )
+        max_epochs = self.trainer.max_epochs if self._trainer is not None else None
+        scheduler = build_scheduler(self.hparams.scheduler, optimizer, max_epochs)
+        if scheduler is None:
+            return {"optimizer": optimizer}
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "epoch"}}
+
+    # -- evaluation ---------------------------------------------------------------------------------
+    def _collect(self, batch: Mapping[str, Tensor], dataloader_idx: int) -> None:
+        q, r = self.embed_first_view(batch)
+        self._embeddings.setdefault(dataloader_idx, []).append(
+            (batch["index"].detach(), q.detach().float(), r.detach().float()))
+
+    def validation_step(self, batch: Mapping[str, Tensor], batch_idx: int, dataloader_idx: int = 0) -> None:
+        self._collect(batch, dataloader_idx)
+
+    def test_step(self, batch: Mapping[str, Tensor], batch_idx: int, dataloader_idx: int = 0) -> None:
+        self._collect(batch, dataloader_idx)
+
+    def on_validation_epoch_start(self) -> None:
+        self._embeddings = {}
+
+    def on_test_epoch_start(self) -> None:
+        self._embeddings = {}
+        self.test_metrics = {}
+
+    def _gather(self, dataloader_idx: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every rank's (index (K,), queries (K, D), maps (K, D)) of one dataloader, sorted by index, unique."""
+        parts = self._embeddings.get(dataloader_idx, [])
+        d = self.model.embedding_dim
+        if parts:
+            index = torch.cat([p[0] for p in parts]).long()
+            q = torch.cat([p[1] for p in parts])
+            r = torch.cat([p[2] for p in parts])
+        else:
+            index = torch.zeros(0, dtype=torch.long, device=self.device)
+            q = r = torch.zeros(0, d, device=self.device)
+        if self.trainer.world_size > 1:
+            index, q, r = self._all_gather_rows(index, q, r)
+        index_np = index.cpu().numpy()
+        rows, first = np.unique(index_np, return_index=True)  # drops the rows DistributedSampler repeated
+        return rows, q.cpu().numpy()[first], r.cpu().numpy()[first]
+
+    def _all_gather_rows(self, *tensors: Tensor) -> tuple[Tensor, ...]:
+        n = torch.tensor([tensors[0].shape[0]], device=self.device)
+        sizes = self.all_gather(n).flatten().tolist()
+        longest = int(max(sizes))
+        out = []
+        for t in tensors:
+            padded = torch.zeros((longest, *t.shape[1:]), dtype=t.dtype, device=self.device)
+            padded[: t.shape[0]] = t
+            gathered = self.all_gather(padded)  # (world, longest, ...)
+            out.append(torch.cat([gathered[i, : int(s)] for i, s in enumerate(sizes)]))
+        return tuple(out)
+
+    def _loaders(self, stage: str) -> list[Any]:
+        loaders = self.trainer.val_dataloaders if stage == "val" else self.trainer.test_dataloaders
+        if loaders is None:
+            return []
+        return list(loaders) if isinstance(loaders, (list, tuple)) else [loaders]
+
+    @staticmethod
+    def _area_of(loader: Any, idx: int) -> tuple[str, Any]:
+        dataset = getattr(loader, "dataset", None)
+        return str(getattr(dataset, "area", f"area{idx}")), dataset
+
+    def on_validation_epoch_end(self) -> None:
+        from geoloc.training.area_metrics import retrieval_metrics
+
+        if self.trainer.sanity_checking:
+            self._embeddings = {}
+            return
+        recalls: dict[str, list[float]] = {}
+        loaders = self._loaders("val")
+        for idx, loader in enumerate(loaders):
+            area, _ = self._area_of(loader, idx)
+            rows, q, r = self._gather(idx)
+            if rows.size == 0:
+                continue
+            metrics = retrieval_metrics(q, r, ks=self.evaluation["recall_ks"], pca_dim=None, what=f"area {area}")
+            for name, value in metrics.items():
+                recalls.setdefault(name, []).append(value)
+                if len(loaders) > 1:
+                    self.log(f"val/{area}/{name}", value)
+        for name, values in recalls.items():
+            # the mean over validation areas is what selects the best epoch (one area in the paper)
+            self.log(f"val/{name}", float(np.mean(values)), prog_bar=name == "recall@1")
+        self._embeddings = {}
+
+    def on_test_epoch_end(self) -> None:
+        from geoloc.training.area_metrics import evaluate_area
+
+        areas: dict[str, dict[str, Any]] = {}
+        for idx, loader in enumerate(self._loaders("test")):
+            area, dataset = self._area_of(loader, idx)
+            rows, q, r = self._gather(idx)
+            export = None
+            if self.results_dir is not None and self.evaluation["export_embeddings"] and self.trainer.is_global_zero:
+                export = Path(self.results_dir) / "embeddings" / f"{area}.npz"
+            provenance = {"checkpoint": self.run_info.get("ckpt_path"), "model": self.run_info.get("config_name"),
+                          "dataset": getattr(getattr(dataset, "layout", None), "root", None)}
+            metrics = evaluate_area(area, dataset, rows, q, r, self.evaluation, export=export, provenance=provenance)
+            areas[area] = metrics
+            for name, value in metrics.items():
+                if name == "route_accuracy":
+                    for step in (1, 5, 10, 20, 40):
+                        if len(value) >= step:
+                            self.log(f"test/{area}/route@{step}", float(value[step - 1]))
+                elif name != "num_queries":
+                    self.log(f"test/{area}/{name}", float(value))
+        self.test_metrics = areas
+        self._embeddings = {}
+        if self.trainer.is_global_zero and self.results_dir is not None:
+            write_metrics(Path(self.results_dir), areas, self.run_info.get("config_name"),
+                          self.run_info.get("ckpt_path"))
+
+    # -- checkpoints ----------------------------------------------------------------------------------
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        check_state_dict(self.state_dict(), checkpoint["state_dict"], "the checkpoint")
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, map_location: str | torch.device = "cpu") -> GeolocLightningModule:
+        """The module of a checkpoint, rebuilt from its saved config; read with ``weights_only=True``."""
+        from geoloc.training.checkpoints import load_checkpoint
+
+        checkpoint = load_checkpoint(path, map_location)
+        hparams = checkpoint.get("hyper_parameters")
+        if not hparams or "model" not in hparams:
+            raise InputError(f"{path}: the checkpoint holds no model config (not written by geoloc-train)")
+        module = cls(**hparams)
+        check_state_dict(module.state_dict(), checkpoint["state_dict"], str(path))
+        module.load_state_dict(checkpoint["state_dict"])
+        return module
+
+
+def write_metrics(run_dir: Path, areas: Mapping[str, Mapping[str, Any]], config_name: str | None,
+                  ckpt_path: str | None) -> Path:
+    """``metrics.json`` (recall in %, route accuracy per step in %) and ``metrics.md`` in ``run_dir``."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    payload = {"areas": {a: dict(m) for a, m in areas.items()}, "config_name": config_name, "ckpt_path": ckpt_path}
+    path = run_dir / "metrics.json"
+    atomic_write_text(path, json.dumps(payload, indent=2) + "\n")
+    atomic_write_text(run_dir / "metrics.md", metrics_table(payload))
+    return path
+
+
+def metrics_table(payload: Mapping[str, Any]) -> str:
+    """A Markdown table of a metrics.json payload: one row per area."""
+    steps = (1, 5, 10, 20, 40)
+    head = ["area", "queries", "R@1", "R@5", "R@10", "R@1%"] + [f"route@{s}" for s in steps]
+    lines = [f"# {payload.get('config_name') or 'run'}", "", f"checkpoint: `{payload.get('ckpt_path')}`", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for area, m in payload["areas"].items():
+        routes = m.get("route_accuracy") or []
+        cells = [area, str(m.get("num_queries"))] + [f"{m[k]:.2f}" for k in ("recall@1", "recall@5", "recall@10",
+                                                                              "recall@1%")]
+        cells += [f"{routes[s - 1]:.1f}" if len(routes) >= s else "-" for s in steps]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n\nRecall and route accuracy in %.\n"

@@ -1,0 +1,43 @@
+"""Validation and test metrics under two-process DDP (gloo, ddp_spawn, CPU) equal a single process's exactly."""
+
+from __future__ import annotations
+
+import lightning as L
+import pytest
+
+from geoloc.training.checkpoints import load_checkpoint
+from geoloc.training.module import GeolocLightningModule
+from tests.training.runs import TINY_RUN, areas, run_train
+
+
+@pytest.mark.slow
+def test_ddp_metrics_equal_single_process(tiny_generated, tmp_path, cfg_factory):
+    ddp = tmp_path / "ddp"
+    # 39 locations per test area over 2 ranks: DistributedSampler pads one duplicate, which must be dropped
+    done = run_train(ddp, tiny_generated, "trainer=ddp_cpu", "trainer.max_epochs=1", "+trainer.limit_train_batches=2",
+                     "optimizer=asam")
+    assert "MEMBER: 2/2" in done.stderr  # really two processes
+    best = ddp / "checkpoints" / "best.ckpt"
+    single = tmp_path / "single"
+    run_train(single, tiny_generated, "train=false", f"ckpt_path={best}")
+    assert areas(single) == areas(ddp)
+    assert all(m["num_queries"] == 39 and len(m["route_accuracy"]) == 10 for m in areas(ddp).values())
+
+    # validation: the DDP run's val/recall@1 (kept by the best checkpoint) against one process on the same weights
+    checkpoint = load_checkpoint(best)
+    ddp_score = next(float(s["best_model_score"]) for k, s in checkpoint["callbacks"].items()
+                     if "val/recall@1" in k and s.get("best_model_score") is not None)
+    cfg = cfg_factory("train", [*TINY_RUN, f"dataset_dir={tiny_generated}"])
+    import hydra
+
+    from geoloc.apps.train import _model_modalities
+
+    module = GeolocLightningModule.from_checkpoint(best)
+    _model_modalities(cfg, uses_points=False)
+    datamodule = hydra.utils.instantiate(cfg.data, root=str(tiny_generated))
+    trainer = L.Trainer(accelerator="cpu", devices=1, logger=False, enable_progress_bar=False,
+                        enable_model_summary=False, default_root_dir=tmp_path)
+    trainer.validate(module, datamodule=datamodule)
+    assert float(trainer.callback_metrics["val/recall@1"]) == ddp_score
+    for name in ("recall@5", "recall@10", "recall@1%"):
+        assert f"val/{name}" in trainer.callback_metrics
