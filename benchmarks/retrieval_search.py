@@ -33,18 +33,20 @@ def data(num_maps: int, num_queries: int, dim: int, noise: float, seed: int = 0)
     return maps, queries, truth
 
 
-def plain_faiss(maps: np.ndarray, queries: np.ndarray, k: int) -> float:
-    start = time.perf_counter()
+def plain_faiss(maps: np.ndarray, queries: np.ndarray, k: int) -> tuple[float, float]:
+    """(wall, CPU) seconds of building a flat index and searching it."""
+    wall, cpu = time.perf_counter(), time.process_time()
     index = faiss.IndexFlatL2(maps.shape[1])
     index.add(maps)
     index.search(queries, k)
-    return time.perf_counter() - start
+    return time.perf_counter() - wall, time.process_time() - cpu
 
 
 def geoloc_ranks(maps, queries, truth, k: int, config: SearchConfig | None = None):
-    start = time.perf_counter()
+    """(ranks, wall, CPU seconds) of geoloc's exact ranks (index built inside)."""
+    wall, cpu = time.perf_counter(), time.process_time()
     ranks = truth_ranks(maps, queries, k, truth=truth, config=config)
-    return ranks, time.perf_counter() - start
+    return ranks, time.perf_counter() - wall, time.process_time() - cpu
 
 
 def main() -> None:
@@ -66,17 +68,18 @@ def main() -> None:
     plain, ours = [], []
     for _ in range(args.repeats):  # alternate, so that machine load hits both alike
         plain.append(plain_faiss(maps, queries, k))
-        ranks, seconds = geoloc_ranks(maps, queries, truth, k)
-        ours.append(seconds)
+        ranks, *seconds = geoloc_ranks(maps, queries, truth, k)
+        ours.append(tuple(seconds))
+    (pw, pc), (ow, oc) = min(plain), min(ours)
     print(
-        f"flat: {args.queries} queries x {args.maps} maps x {args.dim}-D, k = {k}: plain FAISS {min(plain):.2f} s, "
-        f"geoloc truth_ranks {min(ours):.2f} s (best of {args.repeats}): {min(ours) / min(plain):.3f}x; "
-        f"recall@1 {ranks.recall(1):.1f} %, recall@1% {ranks.recall(k):.1f} %"
+        f"flat: {args.queries} queries x {args.maps} maps x {args.dim}-D, k = {k} (best of {args.repeats}): "
+        f"plain FAISS {pw:.2f} s wall / {pc:.2f} s CPU, geoloc truth_ranks {ow:.2f} s / {oc:.2f} s: "
+        f"{ow / pw:.3f}x wall, {oc / pc:.3f}x CPU; recall@1 {ranks.recall(1):.1f} %, recall@1% {ranks.recall(k):.1f} %"
     )
     del maps
     maps, queries, truth = data(args.ivfpq_maps, args.queries, args.dim, args.noise, seed=1)
     k = top_percent_k(args.ivfpq_maps, args.k_percent)
-    exact, seconds = geoloc_ranks(maps, queries, truth, k)
+    exact, seconds, _ = geoloc_ranks(maps, queries, truth, k)
     print(
         f"ivfpq reference, flat exact on {args.ivfpq_maps} maps: {seconds:.2f} s; recall@1 {exact.recall(1):.2f}, "
         f"@10 {exact.recall(10):.2f}, @1% {exact.recall(k):.2f}"

@@ -116,7 +116,8 @@ def truth_ranks(
     exact = isinstance(index, faiss.IndexFlatL2)
     # A few extra neighbours, so that near-ties at the k_max boundary are seen and rechecked.
     k_search = min(num_maps, k_max + 8)
-    max_norm = max(float(np.einsum("ij,ij->i", part, part).max()) for part in _blocks(maps)) * (1 + 1e-6)
+    # Largest squared map norm for the rounding bound (in the maps' own precision: a bound, not a result).
+    max_norm = max(float(np.einsum("ij,ij->i", part, part).max()) for part in _blocks(maps, cast=False)) * 1.001
     chunks = -(-len(queries) * k_search // _CHUNK_ENTRIES)
     chunk = max(1, -(-len(queries) // max(chunks, 1)))
     ranks = np.empty(len(queries), dtype=np.int64)
@@ -163,10 +164,10 @@ def _exact_ranks(maps, queries, truth, dist, ids, max_norm: float, k_max: int) -
     return ranks
 
 
-def _blocks(maps: np.ndarray, block: int = 1 << 16):
-    """Consecutive blocks of rows as float64 (never the whole map array at once)."""
+def _blocks(maps: np.ndarray, block: int = 1 << 16, cast: bool = True):
+    """Consecutive blocks of rows, as float64 when ``cast`` (never the whole map array at once)."""
     for lo in range(0, len(maps), block):
-        yield maps[lo : lo + block].astype(np.float64)
+        yield maps[lo : lo + block].astype(np.float64) if cast else maps[lo : lo + block]
 
 
 def _full_rank(maps: np.ndarray, query: np.ndarray, truth: int, own: float, block: int = 1 << 16) -> int:

@@ -89,8 +89,9 @@ class StreetGraph:
     def num_nodes(self) -> int:
         return len(self.ptr) - 1
 
-    @property
+    @functools.cached_property
     def degree(self) -> np.ndarray:
+        """(K,) out-degree of every node."""
         return np.diff(self.ptr)
 
     def neighbor_position(self, source: np.ndarray, target: np.ndarray) -> np.ndarray:

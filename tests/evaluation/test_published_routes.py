@@ -13,6 +13,7 @@ import pytest
 from geoloc.evaluation.embeddings import read_embeddings
 from geoloc.evaluation.retrieval import retrieval_summary
 from geoloc.evaluation.route_localization import route_localization
+from geoloc.evaluation.route_localization_reference import reference_route_localization
 
 # README of published-routes: R@1, R@5, R@10, top-1 % (top-50 of 5,000), and route accuracy at steps 1 / 5 / 10.
 PUBLISHED = {
@@ -66,3 +67,13 @@ def test_retrieval_gives_the_published_recall(published_routes, model):
     assert summary["num_queries"] == 5000
     got = [round(summary[k], 2) for k in ("recall@1", "recall@5", "recall@10", "recall@1%")]
     assert got == list(PUBLISHED[model][0])
+
+
+def test_the_literal_published_loop_reproduces_the_published_ranking(published_routes):
+    # The oracle the fast search is tested against must itself give the authors' results.
+    f = load(published_routes, "2d")
+    rows = np.array([0, 1, 2, 3, 137])  # routes 2 and 137 differ between 50 % culling and none
+    result = reference_route_localization(
+        f.map_embeddings, f.query_embeddings, f.neighbor_ptr, f.neighbor_idx, f.test_routes[rows], culling=50
+    )
+    np.testing.assert_array_equal(result.success, f.rankings["culling50"][rows].astype(bool))
