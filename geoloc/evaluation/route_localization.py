@@ -225,10 +225,11 @@ def _children(paths: _Paths, distinct: np.ndarray, graph: StreetGraph):
 
 
 class _PathTree:
-    """Every path an unculled search can hold, grown on demand and shared by all routes.
+    """Every walk without revisits of t nodes (the candidates before any culling), grown on demand.
 
-    Step t has P_t paths: ``last[t]`` (P_t,) their last nodes and ``parent[t]`` (P_t,) their
-    prefixes among the paths of step t - 1; only the deepest step keeps its full history.
+    Shared by all routes: the dense phase of every search runs over it. Step t has P_t paths:
+    ``last[t]`` (P_t,) their last nodes and ``parent[t]`` (P_t,) their prefixes among the paths of
+    step t - 1; only the deepest step keeps its full history.
     """
 
     def __init__(self, graph: StreetGraph):
@@ -240,7 +241,7 @@ class _PathTree:
 
     def level(self, step: int) -> tuple[np.ndarray, np.ndarray]:
         while len(self.last) <= step:
-            if len(self.last[-1]) * 4 > MAX_UNCULLED_PATHS * 3:
+            if len(self.last[-1]) > MAX_UNCULLED_PATHS:
                 raise InputError(
                     f"the street graph has {len(self.last[-1])} walks of {len(self.last)} nodes: too many to search "
                     "without culling; use culling=50"
@@ -269,7 +270,7 @@ class _PathTree:
 
 
 class _Context:
-    """What every batch shares: map embeddings (D, K), graph, path tree, queries, parameters."""
+    """What every batch shares: map embeddings as (K, D) and (D, K), queries (K, D), graph, path tree, parameters."""
 
     def __init__(self, maps, queries, graph, culling, min_candidates, overlap):
         self.maps = rows(maps)
