@@ -8,6 +8,10 @@ defaults:
   - optional local: default
 
 task_name: routes
+# Runs on different embedding files get different folders: outputs/routes/<file stem>/<overrides>/.
+hydra:
+  run:
+    dir: ${paths.output_root}/${task_name}/${geoloc_file_stem:${embeddings}}/${geoloc_path_safe:${hydra:job.override_dirname}}
 # The embedding file (geoloc/evaluation/embeddings.py): written by geoloc-eval, or the authors' published ones.
 embeddings: null
 # Percentage of candidate routes kept per step while more than min_candidates remain. 100 follows the

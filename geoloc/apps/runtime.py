@@ -58,6 +58,11 @@ def dataset_name(city: str | None, osm_path: str | None, seed: int) -> str:
     return f"{path_safe(city)}-seed{seed}"
 
 
+def file_stem(path: str | None) -> str:
+    """The name of a file without its suffixes, for folder names: ``a/us_2d.npz`` -> ``us_2d``."""
+    return path_safe(Path(str(path)).name.split(".")[0]) if path else "none"
+
+
 def _register(name: str, fn: Callable) -> None:
     if not OmegaConf.has_resolver(name):
         OmegaConf.register_new_resolver(name, fn)
@@ -67,6 +72,7 @@ _register("geoloc_path_safe", path_safe)
 _register("geoloc_run_name", run_name)
 _register("geoloc_sweep_name", sweep_name)
 _register("geoloc_dataset_name", dataset_name)
+_register("geoloc_file_stem", file_stem)
 
 
 def task_wrapper(app: str) -> Callable[[Callable[[DictConfig], Any]], Callable[[DictConfig], Any]]:

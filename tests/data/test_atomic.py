@@ -23,3 +23,12 @@ def test_interrupted_write_keeps_the_old_file_and_no_part(tmp_path):
         raise RuntimeError("killed")
     assert target.read_text() == "complete"
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_written_files_get_the_usual_permissions(tmp_path):
+    import os
+
+    atomic_write_text(tmp_path / "a.txt", "x")
+    plain = tmp_path / "b.txt"
+    plain.write_text("x")
+    assert os.stat(tmp_path / "a.txt").st_mode == os.stat(plain).st_mode
