@@ -71,14 +71,21 @@ def ensure_dataset(cfg: DictConfig) -> Path:
 
     from geoloc.prepare.pipeline import prepare_dataset
 
-    overrides = [str(o) for o in (cfg.get("prepare_overrides") or [])]
-    name = "default" if not overrides else path_safe(",".join(overrides))
-    overrides.append(f"dataset_dir={Path(str(cfg.paths.data_root)) / name}")
-    if GlobalHydra.instance().is_initialized():
-        prepare_cfg = compose("prepare", overrides=overrides)
-    else:
+    # the same data root as this run's paths, then the user's knobs for the city
+    overrides = [f"paths.data_root={cfg.paths.data_root}", *[str(o) for o in (cfg.get("prepare_overrides") or [])]]
+
+    def compose_prepare(extra: list[str]) -> DictConfig:
+        if GlobalHydra.instance().is_initialized():
+            return compose("prepare", overrides=extra)
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            prepare_cfg = compose("prepare", overrides=overrides)
+            return compose("prepare", overrides=extra)
+
+    prepare_cfg = compose_prepare(overrides)
+    knobs = overrides[1:]
+    if knobs and not any(o.startswith("dataset_dir=") for o in knobs):
+        # the default folder is named after the city and seed only: other knobs get their own folder
+        folder = f"{prepare_cfg.dataset_dir}-{path_safe(','.join(knobs))}"
+        prepare_cfg = compose_prepare([*overrides, f"dataset_dir='{folder}'"])
     log.info("no dataset_dir given: preparing the default synthetic city in %s", prepare_cfg.dataset_dir)
     return prepare_dataset(prepare_cfg).path.parent.resolve()
 

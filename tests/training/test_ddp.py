@@ -14,8 +14,9 @@ from tests.training.runs import TINY_RUN, areas, run_train
 def test_ddp_metrics_equal_single_process(tiny_generated, tmp_path, cfg_factory):
     ddp = tmp_path / "ddp"
     # 39 locations per test area over 2 ranks: DistributedSampler pads one duplicate, which must be dropped
+    # training also takes the options beyond the paper: negatives gathered from both ranks, 10 m neighbours masked
     done = run_train(ddp, tiny_generated, "trainer=ddp_cpu", "trainer.max_epochs=1", "+trainer.limit_train_batches=2",
-                     "optimizer=asam")
+                     "optimizer=asam", "loss.gather_distributed=true", "loss.neighbour_radius_m=10")
     assert "MEMBER: 2/2" in done.stderr  # really two processes
     best = ddp / "checkpoints" / "best.ckpt"
     single = tmp_path / "single"

@@ -84,3 +84,20 @@ def test_wandb_runs_offline_into_the_run_folder(tmp_path, monkeypatch):
     assert len(runs) == 1
     assert list(runs[0].glob("run-*.wandb")), "the offline run holds no .wandb log to sync"
     assert math.isfinite(float(trainer.callback_metrics["train/loss"]))
+
+
+def test_geoloc_train_reports_a_diverged_loss_in_one_line(cfg_factory, tiny_generated, tmp_path, capsys):
+    from geoloc.apps.train import train
+    from tests.training.runs import TINY_RUN
+
+    # 8 batches per epoch: the 10th training pass (epoch 1) turns NaN; epoch 0's checkpoints stay
+    cfg = cfg_factory("train", [*TINY_RUN, f"dataset_dir={tiny_generated}", "optimizer=adamw", "trainer.max_epochs=3",
+                                "+model.nan_at_call=10", "logger=none"])
+    with pytest.raises(SystemExit) as exit_:
+        train(cfg)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "geoloc-train: error: training stopped: the training loss is nan at epoch 1" in err
+    assert "Traceback" not in err
+    last = load_checkpoint(tmp_path / "run" / "checkpoints" / "last.ckpt")
+    assert last["epoch"] == 0 and not (tmp_path / "run" / "metrics.json").exists()

@@ -66,3 +66,17 @@ def test_train_validate_test_writes_metrics(cfg_factory, tiny_generated, tmp_pat
     assert (run / "csv" / "metrics.csv").is_file()
     assert list((run / "tensorboard").rglob("events.out.tfevents.*"))
     assert list((run / "wandb").glob("offline-run-*"))
+
+
+def test_without_a_dataset_the_default_city_is_prepared_first(cfg_factory, tmp_path):
+    from tests.training.runs import TINY_RUN, TINY_WORLD
+
+    knobs = "[" + ",".join(f"'{k}'" for k in TINY_WORLD) + "]"
+    cfg = cfg_factory("train", [*TINY_RUN, f"paths.data_root={tmp_path / 'datasets'}", f"prepare_overrides={knobs}",
+                                "trainer.max_epochs=1", "+trainer.limit_train_batches=1", "logger=none"])
+    train(cfg)
+    prepared = [p for p in (tmp_path / "datasets").iterdir() if (p / "manifest.json").is_file()]
+    assert len(prepared) == 1 and prepared[0].name.startswith("synthetic-seed0-world.extent_m=600")
+    assert json.loads((prepared[0] / "manifest.json").read_text())["complete"]
+    assert set(json.loads((tmp_path / "run" / "metrics.json").read_text())["areas"]) == {
+        "test_grid", "test_irregular", "test_riverside"}
