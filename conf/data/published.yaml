@@ -4,7 +4,7 @@ defaults:
   - generated
   - _self_
 
-root: ???
+root: null   # required: the datasets folder of the release (data.root=<folder>)
 train_areas: [trainstreetlearnU_cmu5kU]   # Manhattan + Pittsburgh, 98,767 locations
 val_areas: [hudsonriver5kU]
 test_areas: [unionsquare5kU, wallstreet5kU]

@@ -59,12 +59,23 @@ def config_name(cfg: DictConfig) -> str:
     return f"model={model}"
 
 
+def _data_choice() -> str | None:
+    """The chosen ``data`` config (generated, published) of the running app, when Hydra knows it."""
+    from hydra.core.hydra_config import HydraConfig
+
+    return HydraConfig.get().runtime.choices.get("data") if HydraConfig.initialized() else None
+
+
 def ensure_dataset(cfg: DictConfig) -> Path:
     """The dataset folder to train on: ``dataset_dir``, or the default synthetic city (prepared if needed)."""
-    if cfg.get("dataset_dir"):
-        root = Path(str(cfg.dataset_dir)).expanduser()
+    given = cfg.get("dataset_dir") or OmegaConf.select(cfg, "data.root", default=None)
+    if not given and _data_choice() == "published":
+        raise InputError("data=published needs the release's datasets folder: data.root=<folder>")
+    if given:
+        key = "dataset_dir" if cfg.get("dataset_dir") else "data.root"
+        root = Path(str(given)).expanduser()
         if not root.is_dir():
-            raise InputError(f"dataset_dir={root}: folder not found (geoloc-prepare writes one)")
+            raise InputError(f"{key}={root}: folder not found (geoloc-prepare writes one)")
         return root.resolve()
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
