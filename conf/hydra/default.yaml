@@ -4,7 +4,8 @@
 run:
   dir: ${paths.output_root}/${task_name}/${geoloc_run_name:${hydra:runtime.choices.experiment},${hydra:job.override_dirname}}
 sweep:
-  dir: ${paths.output_root}/${task_name}/multirun/${geoloc_sweep_name:${oc.select:sweep_name,null},${hydra:runtime.choices.experiment}}
+  # resolved before any job exists (no ${hydra:...} resolver then): the hydra node is read directly
+  dir: ${paths.output_root}/${task_name}/multirun/${geoloc_sweep_name:${oc.select:sweep_name,null},${hydra.runtime.choices.experiment}}
   subdir: ${hydra:job.num}_${geoloc_path_safe:${hydra:job.override_dirname}}
 job:
   chdir: false

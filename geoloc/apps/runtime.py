@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import logging
+import os
 import re
 import sys
 import traceback
@@ -50,6 +51,14 @@ def sweep_name(sweep: str | None, experiment: str | None) -> str:
     return path_safe(experiment) if experiment else "adhoc"
 
 
+def job_name(num: int | str, experiment: str | None, override_dirname: str | None) -> str:
+    """A sweep job's folder: ``<num>_<experiment file>[,<overrides>]``, e.g. ``4_point_to_pixel_upsampled,scale=cpu``."""
+    parts = [file_stem(experiment)] if experiment else []
+    if override_dirname:
+        parts.append(path_safe(override_dirname))
+    return f"{num}_{','.join(parts) or 'base'}"
+
+
 def dataset_name(city: str | None, osm_path: str | None, seed: int) -> str:
     """Default dataset folder name: ``<city>-seed<seed>``, the city from the OSM file name when unset."""
     if not city:
@@ -63,6 +72,17 @@ def file_stem(path: str | None) -> str:
     return path_safe(Path(str(path)).name.split(".")[0]) if path else "none"
 
 
+def launch_dir() -> str:
+    """Where the command was started: Hydra's ``runtime.cwd`` in a job, the working folder before any job.
+
+    A multirun resolves its sweep folder before any job has a HydraConfig, where ``${hydra:runtime.cwd}``
+    cannot resolve; Hydra records ``runtime.cwd`` as this same working folder.
+    """
+    from hydra.core.hydra_config import HydraConfig
+
+    return str(HydraConfig.get().runtime.cwd) if HydraConfig.initialized() else os.getcwd()
+
+
 def _register(name: str, fn: Callable) -> None:
     if not OmegaConf.has_resolver(name):
         OmegaConf.register_new_resolver(name, fn)
@@ -71,6 +91,8 @@ def _register(name: str, fn: Callable) -> None:
 _register("geoloc_path_safe", path_safe)
 _register("geoloc_run_name", run_name)
 _register("geoloc_sweep_name", sweep_name)
+_register("geoloc_job_name", job_name)
+_register("geoloc_launch_dir", launch_dir)
 _register("geoloc_dataset_name", dataset_name)
 _register("geoloc_file_stem", file_stem)
 
