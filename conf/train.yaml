@@ -17,6 +17,8 @@ defaults:
   - optional scale/model: ${scale}_${model}
   - _self_
   - experiment: null
+  # a sweeps/<name>.yaml multirun (geoloc-train -m sweep=<name>): its sweeper params and output folder
+  - sweep: null
   - hparams_search: null
   - optional local: default
   - debug: null

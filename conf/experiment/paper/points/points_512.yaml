@@ -1,0 +1,15 @@
+# @package _global_
+# Table npt_efficiency (Union Square = test_grid: Top-1, ms per query, memory), row "512": the pixel-to-point* DGCNN
+# model on 512 farthest-point-sampled points.
+defaults:
+  - override /model: pixel_to_point
+  - override /model/point_encoder: dgcnn
+  - override /data/sampling: fps
+
+model:
+  upsample: true
+data:
+  sampling:
+    num_points: 512
+
+paper_row: '512'

@@ -1,0 +1,16 @@
+# @package _global_
+# Table robustness (Top-1 recall at Union Square = test_grid), row "Random Point Sampling", column 1024: random point
+# sampling of 1024 points per crop; the paper's pixel-to-point* DGCNN model.
+defaults:
+  - override /model: pixel_to_point
+  - override /model/point_encoder: dgcnn
+  - override /data/sampling: random
+
+model:
+  upsample: true
+data:
+  sampling:
+    num_points: 1024
+
+paper_row: Random Point Sampling
+paper_column: '1024'

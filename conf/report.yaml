@@ -1,0 +1,21 @@
+# geoloc-report: a sweep's output folder -> the paper's table (Markdown, CSV) and figures (PNG).
+#   geoloc-report outputs/train/multirun/fusion          (the same as sweep_dir=outputs/train/multirun/fusion)
+# Writes report.md, a CSV per table and the figures into <sweep_dir>/report/ (or report_dir); the paper's
+# own numbers stand beside ours (geoloc/report/paper_numbers.py), failed or missing jobs are listed.
+defaults:
+  - paths: default
+  - hydra: default
+  - _self_
+
+task_name: report
+# The multirun folder of a sweep (outputs/<task>/multirun/<sweep>/); required.
+sweep_dir: null
+# Where the report goes; null: <sweep_dir>/report.
+report_dir: null
+# Also print the report to the console.
+print: true
+
+hydra:
+  # the report folder is also the run folder (its log and .hydra/ beside report.md)
+  run:
+    dir: ${geoloc_report_dir:${sweep_dir},${report_dir},${paths.output_root}}

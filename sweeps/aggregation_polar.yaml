@@ -1,0 +1,34 @@
+# @package _global_
+# Regenerates Figure "agg_opt" (a) (top-k % recall per test area of ES, ES-Pol, SAFA and SAFA-Pol: flattening vs SAFA,
+# with and without the polar transform) and Figure "localization" (c) (their route top-1 accuracy by step at Wall
+# Street = test_irregular).
+#
+#   geoloc-train -m sweep=aggregation_polar scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=aggregation_polar scale=paper    # the paper's sizes, DDP over the GPUs present
+#   geoloc-report outputs/train/multirun/aggregation_polar
+#
+# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
+# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+defaults:
+  - _base
+  - _self_
+
+sweep_name: aggregation_polar
+# How geoloc-report lays out this sweep's table and figures (geoloc/report/tables.py, figures.py).
+report:
+  title: 'Feature aggregation and polar transform: Top-1 recall (%)'
+  paper: aggregation_polar
+  table: areas
+  metric: recall@1
+  route_step: 10
+  route_areas: [test_irregular]
+  figures: [top_percent, routes]
+hydra:
+  sweeper:
+    params:
+      # one job per row of the table (curve of the figure), in the table's order
+      experiment: >-
+        paper/aggregation_polar/es,
+        paper/aggregation_polar/es_pol,
+        paper/aggregation_polar/safa,
+        paper/aggregation_polar/safa_pol

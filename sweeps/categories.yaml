@@ -1,0 +1,31 @@
+# @package _global_
+# Regenerates Figure "agg_opt" (c) (top-k % recall per test area of the pixel-to-point* DGCNN model on 2.5D maps of
+# buildings only (4), + residential roads (4+13), + water (4+13+19), and every category).
+#
+#   geoloc-train -m sweep=categories scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=categories scale=paper    # the paper's sizes, DDP over the GPUs present
+#   geoloc-report outputs/train/multirun/categories
+#
+# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
+# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+defaults:
+  - _base
+  - _self_
+
+sweep_name: categories
+# How geoloc-report lays out this sweep's table and figures (geoloc/report/tables.py, figures.py).
+report:
+  title: 'Semantic categories of the 2.5D map: Top-1 recall (%)'
+  paper: categories
+  table: areas
+  metric: recall@1
+  figures: [top_percent]
+hydra:
+  sweeper:
+    params:
+      # one job per row of the table (curve of the figure), in the table's order
+      experiment: >-
+        paper/categories/buildings,
+        paper/categories/buildings_roads,
+        paper/categories/buildings_roads_water,
+        paper/categories/all

@@ -1,0 +1,34 @@
+# @package _global_
+# Regenerates Table "model_efficiency" (Union Square = test_grid: Top-1 recall, inference time per query, peak memory
+# and model size of ES, SAFA-Pol and the four fusions).
+#
+#   geoloc-train -m sweep=complexity scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=complexity scale=paper    # the paper's sizes, DDP over the GPUs present
+#   geoloc-report outputs/train/multirun/complexity
+#
+# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
+# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+defaults:
+  - _base
+  - _self_
+
+sweep_name: complexity
+# How geoloc-report lays out this sweep's table and figures (geoloc/report/tables.py, figures.py).
+report:
+  title: 'Complexity: Top-1 recall (%), time, memory, size'
+  paper: complexity
+  table: complexity
+  metric: recall@1
+  area: test_grid
+  figures: [bars]
+hydra:
+  sweeper:
+    params:
+      # one job per row of the table (curve of the figure), in the table's order
+      experiment: >-
+        paper/complexity/es,
+        paper/complexity/safa_pol,
+        paper/complexity/concat,
+        paper/complexity/add,
+        paper/complexity/point_to_pixel,
+        paper/complexity/pixel_to_point

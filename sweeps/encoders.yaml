@@ -1,0 +1,34 @@
+# @package _global_
+# Regenerates Table "backbone" (point-branch parameters and Top-1 recall per test area of PointNet, PointNet++, Point
+# Transformer and DGCNN with add fusion, PointNet* and DGCNN* with pixel-to-point* fusion).
+#
+#   geoloc-train -m sweep=encoders scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=encoders scale=paper    # the paper's sizes, DDP over the GPUs present
+#   geoloc-report outputs/train/multirun/encoders
+#
+# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
+# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+defaults:
+  - _base
+  - _self_
+
+sweep_name: encoders
+# How geoloc-report lays out this sweep's table and figures (geoloc/report/tables.py, figures.py).
+report:
+  title: 'Point cloud encoder: parameters and Top-1 recall (%)'
+  paper: encoders
+  table: areas
+  metric: recall@1
+  extra_columns: [params]
+  figures: [bars]
+hydra:
+  sweeper:
+    params:
+      # one job per row of the table (curve of the figure), in the table's order
+      experiment: >-
+        paper/encoders/pointnet,
+        paper/encoders/pointnet2,
+        paper/encoders/point_transformer,
+        paper/encoders/dgcnn,
+        paper/encoders/pointnet_pixel_to_point,
+        paper/encoders/dgcnn_pixel_to_point

@@ -1,0 +1,33 @@
+# @package _global_
+# Regenerates Table "fusion" (Top-1 recall per test area of global fusion by concatenation and addition,
+# point-to-pixel and pixel-to-point, each on the 7 x 7 and the x4 upsampled tile features; DGCNN, FPS 1024).
+#
+#   geoloc-train -m sweep=fusion scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=fusion scale=paper    # the paper's sizes, DDP over the GPUs present
+#   geoloc-report outputs/train/multirun/fusion
+#
+# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
+# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+defaults:
+  - _base
+  - _self_
+
+sweep_name: fusion
+# How geoloc-report lays out this sweep's table and figures (geoloc/report/tables.py, figures.py).
+report:
+  title: 'Fusion strategy: Top-1 recall (%)'
+  paper: fusion
+  table: areas
+  metric: recall@1
+  figures: [bars]
+hydra:
+  sweeper:
+    params:
+      # one job per row of the table (curve of the figure), in the table's order
+      experiment: >-
+        paper/fusion/concat,
+        paper/fusion/add,
+        paper/fusion/point_to_pixel,
+        paper/fusion/pixel_to_point,
+        paper/fusion/point_to_pixel_upsampled,
+        paper/fusion/pixel_to_point_upsampled

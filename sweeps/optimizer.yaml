@@ -1,0 +1,31 @@
+# @package _global_
+# Regenerates Figure "agg_opt" (b) (top-k % recall per test area of SAFA and SAFA-Pol trained with Adam, the paper's
+# "*", and with ASAM around AdamW).
+#
+#   geoloc-train -m sweep=optimizer scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=optimizer scale=paper    # the paper's sizes, DDP over the GPUs present
+#   geoloc-report outputs/train/multirun/optimizer
+#
+# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
+# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+defaults:
+  - _base
+  - _self_
+
+sweep_name: optimizer
+# How geoloc-report lays out this sweep's table and figures (geoloc/report/tables.py, figures.py).
+report:
+  title: 'Optimizer (* = Adam, otherwise ASAM): Top-1 recall (%)'
+  paper: optimizer
+  table: areas
+  metric: recall@1
+  figures: [top_percent]
+hydra:
+  sweeper:
+    params:
+      # one job per row of the table (curve of the figure), in the table's order
+      experiment: >-
+        paper/optimizer/safa_adam,
+        paper/optimizer/safa_asam,
+        paper/optimizer/safa_pol_adam,
+        paper/optimizer/safa_pol_asam

@@ -1,0 +1,32 @@
+# @package _global_
+# Regenerates Table "npt_efficiency" (Union Square = test_grid: Top-1 recall, inference time per query and peak memory
+# of the pixel-to-point* DGCNN model on 2048, 1024, 512 and 256 points).
+#
+#   geoloc-train -m sweep=points scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=points scale=paper    # the paper's sizes, DDP over the GPUs present
+#   geoloc-report outputs/train/multirun/points
+#
+# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
+# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+defaults:
+  - _base
+  - _self_
+
+sweep_name: points
+# How geoloc-report lays out this sweep's table and figures (geoloc/report/tables.py, figures.py).
+report:
+  title: 'Number of points: Top-1 recall (%), time, memory'
+  paper: points
+  table: complexity
+  metric: recall@1
+  area: test_grid
+  figures: [bars]
+hydra:
+  sweeper:
+    params:
+      # one job per row of the table (curve of the figure), in the table's order
+      experiment: >-
+        paper/points/points_2048,
+        paper/points/points_1024,
+        paper/points/points_512,
+        paper/points/points_256

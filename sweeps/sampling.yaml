@@ -1,0 +1,36 @@
+# @package _global_
+# Regenerates Table "robustness" (Top-1 recall at Union Square = test_grid of farthest and random point sampling of
+# 256, 512, 1024 and 2048 points; the pixel-to-point* DGCNN model).
+#
+#   geoloc-train -m sweep=sampling scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=sampling scale=paper    # the paper's sizes, DDP over the GPUs present
+#   geoloc-report outputs/train/multirun/sampling
+#
+# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
+# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+defaults:
+  - _base
+  - _self_
+
+sweep_name: sampling
+# How geoloc-report lays out this sweep's table and figures (geoloc/report/tables.py, figures.py).
+report:
+  title: 'Point sampling strategy x number of points: Top-1 recall (%)'
+  paper: sampling
+  table: grid
+  metric: recall@1
+  area: test_grid
+  figures: [grid_lines]
+hydra:
+  sweeper:
+    params:
+      # one job per row of the table (curve of the figure), in the table's order
+      experiment: >-
+        paper/sampling/fps_256,
+        paper/sampling/fps_512,
+        paper/sampling/fps_1024,
+        paper/sampling/fps_2048,
+        paper/sampling/rps_256,
+        paper/sampling/rps_512,
+        paper/sampling/rps_1024,
+        paper/sampling/rps_2048

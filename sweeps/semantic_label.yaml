@@ -1,0 +1,29 @@
+# @package _global_
+# Regenerates Table "feature" (Top-1 recall per test area of the pixel-to-point* DGCNN model without and with the
+# semantic labels as input).
+#
+#   geoloc-train -m sweep=semantic_label scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=semantic_label scale=paper    # the paper's sizes, DDP over the GPUs present
+#   geoloc-report outputs/train/multirun/semantic_label
+#
+# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
+# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+defaults:
+  - _base
+  - _self_
+
+sweep_name: semantic_label
+# How geoloc-report lays out this sweep's table and figures (geoloc/report/tables.py, figures.py).
+report:
+  title: 'Semantic label: Top-1 recall (%)'
+  paper: semantic_label
+  table: areas
+  metric: recall@1
+  figures: [bars]
+hydra:
+  sweeper:
+    params:
+      # one job per row of the table (curve of the figure), in the table's order
+      experiment: >-
+        paper/semantic_label/without,
+        paper/semantic_label/with

@@ -1,0 +1,32 @@
+# @package _global_
+# Regenerates Figure "single_localization" (top-k % recall curves per test area, top-1 in the legend) and Figure
+# "localization" (b) (route top-1 accuracy by step per test area, step 10 in the legend): the single-modal ES against
+# pixel-to-point* fusion with PointNet and DGCNN.
+#
+#   geoloc-train -m sweep=single_vs_multi scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=single_vs_multi scale=paper    # the paper's sizes, DDP over the GPUs present
+#   geoloc-report outputs/train/multirun/single_vs_multi
+#
+# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
+# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+defaults:
+  - _base
+  - _self_
+
+sweep_name: single_vs_multi
+# How geoloc-report lays out this sweep's table and figures (geoloc/report/tables.py, figures.py).
+report:
+  title: 'Single-modal vs multi-modal: Top-1 recall (%) and route top-1 at step 10 (%)'
+  paper: single_vs_multi
+  table: areas
+  metric: recall@1
+  route_step: 10
+  figures: [top_percent, routes]
+hydra:
+  sweeper:
+    params:
+      # one job per row of the table (curve of the figure), in the table's order
+      experiment: >-
+        paper/single_vs_multi/es,
+        paper/single_vs_multi/pixel_to_point_pointnet,
+        paper/single_vs_multi/pixel_to_point_dgcnn
