@@ -21,6 +21,16 @@ report:
   metric: recall@1
   area: test_grid
   figures: [bars]
+# Each job also measures its model after testing (params, size, median ms per query, peak memory at batch 1,
+# on the job's device) into complexity.json: the table's time, memory and size columns.
+callbacks:
+  complexity:
+    _target_: geoloc.report.complexity_callback.ComplexityCallback
+    output_dir: ${paths.output_dir}
+    area: test_grid   # Union Square, where the paper measured
+    batch_size: 1
+    warmup: 5
+    repeats: 20
 hydra:
   sweeper:
     params:

@@ -74,14 +74,18 @@ class Job:
     def row(self) -> str:
         """The paper's name for this job's row (``paper_row`` of its experiment file), else the experiment."""
         label = self.select("paper_row")
+        experiment = self.experiment
+        if label is None and experiment:  # a job that never ran: its experiment file still names the row
+            label = _experiment_key(experiment, "paper_row")
         if label is not None:
             return str(label)
-        experiment = self.experiment
         return experiment.rsplit("/", 1)[-1] if experiment else f"job {self.num}"
 
     @property
     def column(self) -> str | None:
         value = self.select("paper_column")
+        if value is None and self.config is None and self.experiment:
+            value = _experiment_key(self.experiment, "paper_column")
         return None if value is None else str(value)
 
     def area(self, name: str) -> dict[str, Any] | None:
@@ -117,6 +121,14 @@ class Sweep:
     @property
     def problems(self) -> list[Job]:
         return [job for job in self.jobs if job.status != "ok"]
+
+
+def _experiment_key(experiment: str, key: str) -> Any:
+    """A key of ``conf/experiment/<experiment>.yaml`` (None when the file or the key is absent)."""
+    from geoloc.apps.runtime import CONF_DIR
+
+    path = CONF_DIR / "experiment" / f"{experiment}.yaml"
+    return OmegaConf.select(OmegaConf.load(path), key) if path.is_file() else None
 
 
 def _load_yaml(path: Path) -> Any:

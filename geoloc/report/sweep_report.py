@@ -14,7 +14,7 @@ from geoloc.apps.runtime import path_safe
 from geoloc.data.atomic import atomic_write_text
 from geoloc.report.collect import Job, Sweep
 from geoloc.report.figures import sweep_figures
-from geoloc.report.paper_numbers import DERIVATIONS
+from geoloc.report.paper_numbers import DERIVATIONS, PAPER
 from geoloc.report.tables import Table, sweep_tables
 
 
@@ -52,7 +52,11 @@ def write_report(sweep: Sweep, folder: str | os.PathLike) -> Path:
              f"Sweep folder: `{sweep.folder}`; {len(sweep.jobs)} jobs: {counts['ok']} finished, "
              f"{counts['failed']} failed, {counts['missing']} missing.", ""]
     settings = sweep.settings()
-    derived = [row for row in DERIVATIONS if any(j.row == row for j in sweep.jobs)]
+    key = sweep.spec.get("paper") or sweep.name
+    rows = {j.row for j in sweep.jobs}
+    # the derivation of every paper value of this sweep's rows that the text implies (marked †)
+    derived = [row for row in DERIVATIONS if row in rows and any(
+        v.source == "text" for metric in PAPER.get(key, {}).values() for v in metric.get(row, {}).values())]
     for setting, jobs in settings.items():
         if len(settings) > 1:
             sub = folder / path_safe(setting or "base")

@@ -96,8 +96,8 @@ class Table:
         lines = [f"### {self.title}", "", "| " + " | ".join(self.header) + " |",
                  "|" + "|".join("---" if i == 0 else "---:" for i in range(len(self.header))) + "|"]
         lines += ["| " + " | ".join(row) + " |" for row in self.rows]
-        if self.notes:
-            lines += [""] + self.notes
+        for note in self.notes:
+            lines += ["", note]
         return "\n".join(lines) + "\n"
 
     def csv(self) -> str:

@@ -1,0 +1,145 @@
+"""Every paper experiment file composes at scale=cpu and scale=paper and builds its model; its deltas are its row's."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from geoloc.models.geoloc_model import build_model
+from geoloc.models.parameters import summarize
+from tests.suite.sweep_runs import EXPERIMENTS, SWEEPS, sweep_rows
+
+EXPERIMENT_FILES = sorted(p.relative_to(EXPERIMENTS.parent).with_suffix("").as_posix()
+                          for p in EXPERIMENTS.rglob("*.yaml"))
+SWEEP_NAMES = sorted(p.stem for p in SWEEPS.glob("*.yaml") if not p.stem.startswith("_"))
+# Sweeps whose rows vary only the evaluation of one checkpoint (geoloc-eval); the others train each row.
+EVAL_SWEEPS = {"embedding_dim", "culling"}
+
+# What each row of the paper is, as (model.name, point encoder class or None, upsample) -- the known answers.
+P2P_STAR = ("pixel_to_point", "DGCNN", True)
+MODELS = {
+    "fusion/concat": ("concat", "DGCNN", None), "fusion/add": ("add", "DGCNN", None),
+    "fusion/point_to_pixel": ("point_to_pixel", "DGCNN", False),
+    "fusion/pixel_to_point": ("pixel_to_point", "DGCNN", False),
+    "fusion/point_to_pixel_upsampled": ("point_to_pixel", "DGCNN", True), "fusion/pixel_to_point_upsampled": P2P_STAR,
+    "encoders/pointnet": ("add", "PointNet", None), "encoders/pointnet2": ("add", "PointNet2", None),
+    "encoders/point_transformer": ("add", "PointTransformer", None), "encoders/dgcnn": ("add", "DGCNN", None),
+    "encoders/pointnet_pixel_to_point": ("pixel_to_point", "PointNet", True), "encoders/dgcnn_pixel_to_point": P2P_STAR,
+    "complexity/es": ("es", None, None), "complexity/safa_pol": ("safa_pol", None, None),
+    "complexity/concat": ("concat", "DGCNN", None), "complexity/add": ("add", "DGCNN", None),
+    "complexity/point_to_pixel": ("point_to_pixel", "DGCNN", True), "complexity/pixel_to_point": P2P_STAR,
+    "single_vs_multi/es": ("es", None, None),
+    "single_vs_multi/pixel_to_point_pointnet": ("pixel_to_point", "PointNet", True),
+    "single_vs_multi/pixel_to_point_dgcnn": P2P_STAR,
+    "aggregation_polar/es": ("es", None, None), "aggregation_polar/es_pol": ("es_pol", None, None),
+    "aggregation_polar/safa": ("safa", None, None), "aggregation_polar/safa_pol": ("safa_pol", None, None),
+    "optimizer/safa_adam": ("safa", None, None), "optimizer/safa_asam": ("safa", None, None),
+    "optimizer/safa_pol_adam": ("safa_pol", None, None), "optimizer/safa_pol_asam": ("safa_pol", None, None),
+    **{f"sampling/{m}_{n}": P2P_STAR for m in ("fps", "rps") for n in (256, 512, 1024, 2048)},
+    **{f"points/points_{n}": P2P_STAR for n in (256, 512, 1024, 2048)},
+    **{f"categories/{c}": P2P_STAR for c in ("buildings", "buildings_roads", "buildings_roads_water", "all")},
+    "semantic_label/without": P2P_STAR, "semantic_label/with": P2P_STAR,
+}
+# Further deltas of rows, as config keys -> values (None: the key must be null).
+DELTAS = {
+    **{f"sampling/{m}_{n}": {"data.sampling.method": method, "data.sampling.num_points": n}
+       for m, method in (("fps", "farthest"), ("rps", "random")) for n in (256, 512, 1024, 2048)},
+    **{f"points/points_{n}": {"data.sampling.method": "farthest", "data.sampling.num_points": n}
+       for n in (256, 512, 1024, 2048)},
+    "categories/buildings": {"data.categories.keep": [4]},
+    "categories/buildings_roads": {"data.categories.keep": [4, 13]},
+    "categories/buildings_roads_water": {"data.categories.keep": [4, 13, 19]},
+    "categories/all": {"data.categories.keep": None},
+    "semantic_label/without": {"model.semantic_labels": False}, "semantic_label/with": {"model.semantic_labels": True},
+    "optimizer/safa_adam": {"optimizer._target_": "torch.optim.Adam"},
+    "optimizer/safa_pol_adam": {"optimizer._target_": "torch.optim.Adam"},
+    "optimizer/safa_asam": {"optimizer._target_": "geoloc.training.optimizers.asam", "optimizer.adaptive": True},
+    "optimizer/safa_pol_asam": {"optimizer._target_": "geoloc.training.optimizers.asam", "optimizer.adaptive": True},
+    **{f"embedding_dim/dim_{d}": {"evaluation.retrieval_dim": d} for d in (16, 32, 64, 128)},
+    "embedding_dim/dim_4096": {"evaluation.retrieval_dim": None},
+    "culling/culling_50": {"evaluation.culling": 50.0}, "culling/no_culling": {"evaluation.culling": None},
+}
+
+
+def _compose(cfg_factory, experiment: str, *overrides: str):
+    return cfg_factory("train", [f"experiment={experiment}", *overrides])
+
+
+def test_every_experiment_file_is_known_and_in_a_sweep():
+    covered = {row for name in SWEEP_NAMES for row in sweep_rows(name)}
+    assert covered == set(EXPERIMENT_FILES)
+    known = {f"paper/{k}" for k in (*MODELS, *DELTAS)}
+    assert set(EXPERIMENT_FILES) == known
+    for name in EXPERIMENT_FILES:
+        text = (EXPERIMENTS.parent / f"{name}.yaml").read_text()
+        assert text.startswith("# @package _global_\n"), name
+        assert "paper_row:" in text, name
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENT_FILES)
+def test_experiment_composes_and_builds_its_model(cfg_factory, experiment):
+    """At scale=cpu (scale=paper: the parameter-count test below; composing costs 0.3 s a time)."""
+    row = experiment.removeprefix("paper/")
+    cfg = _compose(cfg_factory, experiment, "scale=cpu")
+    assert cfg.hydra.runtime.choices.experiment == experiment
+    assert OmegaConf.select(cfg, "paper_row")
+    for key, value in DELTAS.get(row, {}).items():
+        assert OmegaConf.select(cfg, key) == value, (experiment, key)
+    if row in MODELS:
+        name, encoder, upsample = MODELS[row]
+        assert cfg.model.name == name and cfg.model.get("upsample") == upsample, experiment
+        with torch.device("meta"):
+            model = build_model(OmegaConf.to_container(cfg.model, resolve=True))
+        assert model.uses_points == (encoder is not None)
+        assert (summarize(model)["point"] > 0) == (encoder is not None)
+        if encoder is not None:
+            assert type(model.point).__name__ == encoder, experiment
+        assert (getattr(model, "upsample", None) is not None) == bool(upsample), experiment
+
+
+def test_the_paper_scale_rows_have_the_paper_parameter_counts(cfg_factory):
+    """Table backbone's "Params" column: the point branch of each row at scale=paper (FACTS.md)."""
+    expected = {"encoders/pointnet": 283_456, "encoders/pointnet2": 1_335_104, "encoders/point_transformer": 7_462_464,
+                "encoders/dgcnn": 1_144_192, "encoders/pointnet_pixel_to_point": 2_907_456,
+                "encoders/dgcnn_pixel_to_point": 3_768_192, "semantic_label/with": 3_768_648}
+    for row, count in expected.items():
+        cfg = _compose(cfg_factory, f"paper/{row}", "scale=paper")
+        with torch.device("meta"):
+            model = build_model(OmegaConf.to_container(cfg.model, resolve=True))
+        assert summarize(model)["point"] == count, row
+
+
+@pytest.mark.parametrize("name", SWEEP_NAMES)
+def test_sweep_file_composes_names_its_folder_and_lists_its_rows(cfg_factory, name, tmp_path):
+    text = (SWEEPS / f"{name}.yaml").read_text()
+    app = "geoloc-eval" if name in EVAL_SWEEPS else "geoloc-train"
+    assert f"{app} -m sweep={name}" in text and "geoloc-report outputs/" in text and "Regenerates" in text
+    if name in EVAL_SWEEPS:
+        return  # composed against conf/eval.yaml in test_eval_sweeps
+    cfg = cfg_factory("train", [f"sweep={name}", "scale=cpu"])
+    assert cfg.sweep_name == name
+    assert cfg.hydra.sweep.dir == f"{tmp_path}/outputs/train/multirun/{name}"
+    assert cfg.report.paper and cfg.report.table in ("areas", "grid", "complexity")
+    rows = sweep_rows(name)
+    assert rows and all((EXPERIMENTS.parent / f"{r}.yaml").is_file() for r in rows)
+    assert all(r.startswith(f"paper/{name}/") for r in rows)
+
+
+def test_job_folder_is_named_after_the_row_file():
+    from geoloc.apps.runtime import job_name
+
+    assert job_name(4, "paper/fusion/point_to_pixel_upsampled", "scale=cpu") == "4_point_to_pixel_upsampled,scale=cpu"
+    assert job_name(0, "paper/fusion/concat", "") == "0_concat"
+    assert job_name(2, None, "seed=1") == "2_seed=1"
+
+
+def test_every_sweep_and_experiment_file_is_deltas_only():
+    """No sweep or experiment file repeats whole configs: no _target_ of a model, data module or trainer."""
+    for path in [*EXPERIMENTS.rglob("*.yaml"), *SWEEPS.glob("*.yaml")]:
+        cfg = OmegaConf.load(path)
+        for key in ("model._target_", "data._target_", "trainer._target_"):
+            assert OmegaConf.select(cfg, key) is None, (path, key)
+    assert Path(SWEEPS.parent / "conf" / "sweep").resolve() == SWEEPS.resolve()
