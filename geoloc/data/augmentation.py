@@ -9,9 +9,15 @@ In the published order (FACTS.md):
   (The published shuffle is the random start of its FPS, which geoloc's sampler always has; the
   order of the sampled points is the only place a shuffle still changes anything.)
 
-Colour jitter, erasing and noise are torchvision's; they draw from torch's global generator, which
-the Dataset seeds per sample from its own numpy generator (see ``dataset.py``). The yaw shift and
-the point augmentations have no library equivalent and are written here; for a pure yaw, the
+Erasing and noise are torchvision's; colour jitter is torchvision's ``ColorJitter`` on PIL images,
+computed bit for bit in numpy by ``color_jitter.py`` (3x faster; see there why it is written by
+hand); ``to_tensor`` + ``normalize`` is a per-channel table of torchvision's own values for the 256
+levels. All torch draws come from torch's global generator in torchvision's order, which the
+Dataset seeds per sample from its own numpy generator (see ``dataset.py``), so a view equals the
+torchvision composition (PIL jitter, ``to_tensor``, ``normalize``, ``RandomErasing``,
+``GaussianNoise``) for the same seeds, pixel for pixel. Images travel as planar (3, H, W) uint8
+arrays until the table writes the float view in place into the (V, 3, H, W) sample. The yaw shift
+and the point augmentations have no library equivalent and are written here; for a pure yaw, the
 published sphere rotation is exactly a circular horizontal shift of the equirectangular image.
 """
 
@@ -23,11 +29,10 @@ from typing import Any
 
 import numpy as np
 import torch
-from PIL import Image, ImageChops
+from PIL import Image
 from torchvision import transforms
-from torchvision.transforms import functional as TF
-from torchvision.transforms import v2
 
+from geoloc.data.color_jitter import ColorJitter, blend, planar_rgb, to_tensor_table
 from geoloc.errors import InputError
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
@@ -139,61 +144,91 @@ def augmentation_from_config(cfg: Mapping | None) -> Augmentation:
 
 # -- images -------------------------------------------------------------------------------------
 
-def yaw_shift(image: Image.Image, shift_px: float) -> Image.Image:
-    """Turn an equirectangular panorama by ``shift_px`` columns, circularly, interpolating linearly.
+def yaw_shift(planar: np.ndarray, shift_px: float) -> np.ndarray:
+    """Turn an equirectangular panorama (3, H, W) uint8 by ``shift_px`` columns, circularly, linearly interpolated.
 
-    ``out[:, c] = image[:, c + shift_px]`` with wrap-around: a positive shift turns the view to the
-    right (the heading moves to a larger azimuth). Two circular offsets blended by PIL (C speed,
-    ~0.3 ms at 448 x 224); PIL's blend truncates to whole levels, a bias below one level.
+    ``out[:, :, c] = planar[:, :, c + shift_px]`` with wrap-around: a positive shift turns the view to
+    the right (the heading moves to a larger azimuth). The two whole-column offsets are blended as
+    PIL's ``Image.blend`` does (float32, truncated to whole levels: a bias below one level), so the
+    result equals ``Image.blend(ImageChops.offset(image, -k, 0), ImageChops.offset(image, -k - 1, 0), frac)``.
     """
     whole = int(np.floor(shift_px))
     frac = float(shift_px - whole)
-    out = ImageChops.offset(image, -whole, 0)
+    out = np.roll(planar, -whole, axis=2)
     if frac > 0.0:
-        out = Image.blend(out, ImageChops.offset(image, -(whole + 1), 0), frac)
+        out = blend(out, np.roll(planar, -(whole + 1), axis=2), frac)
     return out
 
 
 class ImageTransform:
-    """PIL RGB image (already at network size) -> (3, H, W) float32, normalised, optionally augmented."""
+    """PIL RGB image or planar (3, H, W) uint8 (at network size) -> float32 views, normalised, optionally augmented."""
 
     def __init__(self, augmentation: ImageAugmentation, normalize: bool = True) -> None:
         self.augmentation = augmentation
         self.normalize = normalize
         a = augmentation
-        self.color_jitter = transforms.ColorJitter(*a.color_jitter) if a.color_jitter else None
+        self.color_jitter = ColorJitter(*a.color_jitter) if a.color_jitter else None
         self.erasing = (
             transforms.RandomErasing(p=a.erasing.p, scale=a.erasing.scale, ratio=a.erasing.ratio,
                                      value=a.erasing.value, inplace=True)
             if a.erasing is not None and a.erasing.p > 0 else None
         )
-        self.noise = v2.GaussianNoise(mean=0.0, sigma=a.noise_std, clip=False) if a.noise_std > 0 else None
+        self.noise_std = a.noise_std if a.noise_std > 0 else 0.0
+        # to_tensor (+ normalize) of each level per channel: one gather per channel instead of four passes
+        self.table = to_tensor_table(normalize, IMAGENET_MEAN, IMAGENET_STD)
+        # views differ before the table only through the yaw shift and the jitter
+        self.per_view_pixels = a.yaw_shift_deg > 0 or self.color_jitter is not None
 
-    def __call__(self, image: Image.Image, rng: np.random.Generator) -> torch.Tensor:
-        """One view; numpy draws from ``rng``, torchvision's from torch's (seeded by the caller)."""
+    def _to_float(self, planar: np.ndarray, out: np.ndarray) -> None:
+        """(3, H, W) uint8 -> ``out`` (3, H, W) float32, in place: torchvision's to_tensor (+ normalize)."""
+        for c in range(3):
+            np.take(self.table[c], planar[c], out=out[c], mode="clip")
+
+    def views(self, image: Image.Image | np.ndarray, rng: np.random.Generator, count: int) -> torch.Tensor:
+        """``count`` independently augmented views (count, 3, H, W) float32 of one image.
+
+        numpy draws (the yaw) come from ``rng``, torchvision's from torch's generator (seeded by the
+        caller), view by view in the order of the single-view transform.
+        """
+        planar = image if isinstance(image, np.ndarray) else planar_rgb(image)
+        if planar.ndim != 3 or planar.shape[0] != 3 or planar.dtype != np.uint8:
+            raise ValueError(f"expected a planar (3, H, W) uint8 RGB image, got {planar.shape} {planar.dtype}")
+        out = torch.empty((count, *planar.shape), dtype=torch.float32)
+        target = out.numpy()
         a = self.augmentation
-        if a.yaw_shift_deg > 0:
-            image = yaw_shift(image, rng.uniform(-a.yaw_shift_deg, a.yaw_shift_deg) / 360.0 * image.width)
-        if self.color_jitter is not None:
-            image = self.color_jitter(image)
-        x = TF.to_tensor(image)
-        if self.normalize:
-            x = TF.normalize(x, IMAGENET_MEAN, IMAGENET_STD, inplace=True)
-        if self.erasing is not None:
-            x = self.erasing(x)
-        if self.noise is not None:
-            x = self.noise(x)
-        return x
+        if not self.per_view_pixels:
+            self._to_float(planar, target[0])
+            target[1:] = target[0]  # the same pixels before erasing and noise: convert once
+        for k in range(count):
+            if self.per_view_pixels:
+                x = planar
+                if a.yaw_shift_deg > 0:
+                    x = yaw_shift(x, rng.uniform(-a.yaw_shift_deg, a.yaw_shift_deg) / 360.0 * x.shape[2])
+                if self.color_jitter is not None:
+                    x = self.color_jitter(x)
+                self._to_float(x, target[k])
+            view = out[k]
+            if self.erasing is not None:
+                self.erasing(view)
+            if self.noise_std > 0:
+                # torchvision's GaussianNoise(mean 0, sigma, clip False): x + randn * sigma, in place
+                view.add_(torch.randn_like(view).mul_(self.noise_std))
+        return out
+
+    def __call__(self, image: Image.Image | np.ndarray, rng: np.random.Generator) -> torch.Tensor:
+        """One view (3, H, W) float32."""
+        return self.views(image, rng, 1)[0]
 
 
 # -- points -------------------------------------------------------------------------------------
 
 def jitter_points(xyz: np.ndarray, rng: np.random.Generator, sigma: float, clip: float | None) -> np.ndarray:
     """Add N(0, sigma^2) to every coordinate of (M, 3) metres, each clipped to +-clip: -> (M, 3) float32."""
-    noise = rng.standard_normal(xyz.shape, dtype=np.float32) * np.float32(sigma)
+    noise = rng.standard_normal(xyz.shape, dtype=np.float32)
+    noise *= np.float32(sigma)
     if clip is not None:
         np.clip(noise, -clip, clip, out=noise)
-    return xyz + noise
+    return np.add(noise, xyz, out=noise) if xyz.dtype == noise.dtype else xyz + noise
 
 
 def remove_random_points(m: int, rng: np.random.Generator, fraction: tuple[float, float]) -> np.ndarray:

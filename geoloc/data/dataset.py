@@ -251,7 +251,9 @@ class GeolocDataset(Dataset):
         try:
             with Image.open(path) as image:
                 image.draft("RGB", (w, h))  # JPEG: decode at 1/2, 1/4 or 1/8 scale when that still covers (w, h)
-                image = image.convert("RGB")
+                image.load()
+                if image.mode != "RGB":  # an RGB JPEG needs no copy
+                    image = image.convert("RGB")
         except FileNotFoundError:
             raise DatasetFormatError(f"{path}: panorama not found ({self._where(i)})") from None
         except (OSError, SyntaxError, ValueError) as e:
@@ -289,11 +291,13 @@ class GeolocDataset(Dataset):
             candidates = cloud.grid.square((center[0], center[2]), bounding_half(self.half))
         # ascending indices read the memory-mapped cloud front to back
         candidates = np.sort(candidates)
-        labels = np.asarray(cloud.labels[candidates])
+        labels = np.take(cloud.labels, candidates)
         if self.keep_ids is not None:
             wanted = np.isin(labels, self.keep_ids)
             candidates, labels = candidates[wanted], labels[wanted]
-        xyz, keep = crop_rotated(cloud.xyz[candidates], center, float(self.split.heading[i]), self.half)
+        # take, not fancy indexing: 4x faster on the memory-mapped (P, 3) cloud, the same rows
+        points = np.take(cloud.xyz, candidates, axis=0)
+        xyz, keep = crop_rotated(points, center, float(self.split.heading[i]), self.half)
         if keep.size == 0:
             which = "" if self.keep_ids is None else f" of categories {self.keep_ids.tolist()}"
             source = crop_path if crop_path is not None else cloud.layout.cloud_xyz(city)
@@ -332,13 +336,14 @@ class GeolocDataset(Dataset):
             torch_seed = int(rng.integers(2**63)) if self._torch_draws else None
             with torch.random.fork_rng(devices=[], enabled=torch_seed is not None):
                 if torch_seed is not None:
-                    torch.manual_seed(torch_seed)
+                    # the CPU generator only: torch.manual_seed would also reseed CUDA (outside the fork) and
+                    # format a stack trace for its lazy call, ~0.1 ms a sample
+                    torch.default_generator.manual_seed(torch_seed)
+                # each transform writes its V views straight into the (V, 3, H, W) sample
                 if "panorama" in self.modalities:
-                    image = self.load_panorama(i)
-                    sample["panorama"] = torch.stack([self.panorama_transform(image, rng) for _ in range(self.views)])
+                    sample["panorama"] = self.panorama_transform.views(self.load_panorama(i), rng, self.views)
                 if "tile" in self.modalities:
-                    image = self.load_tile(i)
-                    sample["tile"] = torch.stack([self.tile_transform(image, rng) for _ in range(self.views)])
+                    sample["tile"] = self.tile_transform.views(self.load_tile(i), rng, self.views)
         if "points" in self.modalities:
             xyz, labels = self.crop(i)
             views = [self._point_view(xyz, labels, rng, i) for _ in range(self.views)]
