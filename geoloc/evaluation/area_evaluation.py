@@ -1,18 +1,30 @@
 """Everything measured on one area's embedding file: retrieval summary and curves, route accuracy.
 
-Shared by ``geoloc-routes`` (any file) and the per-area part of ``geoloc-eval``: optional PCA
-fitted on the map embeddings, exact retrieval ranks through FAISS, route localisation on the
-file's (or given) test routes, and agreement with a published ranking stored in the file.
+The one way geoloc computes an area's metrics from its embeddings, shared by ``geoloc-routes`` (any
+file, ``evaluate_area``), ``geoloc-eval`` (``evaluate_retrieval`` at each PCA size,
+``evaluate_routes`` with and without culling) and the training module (``retrieval_metrics`` for
+validation, ``area_metrics`` for the test entry of metrics.json): optional PCA fitted on the map
+embeddings, exact retrieval ranks through FAISS, route localisation on the file's (or given) test
+routes, and agreement with a published ranking stored in the file.
+
+PCA sizes in ``evaluate_retrieval``, ``evaluate_routes`` and ``area_metrics`` are requests: K centred
+maps span at most K - 1 directions, so a size beyond that is lowered (with a warning), and a size
+that reaches the embedding size is no PCA at all (a rotation does not change L2 distances).
+Those three compute in float64, so a file's float32 embeddings and the same values gathered in a
+training process give the same metrics bit for bit.
 """
 
 from __future__ import annotations
 
+import functools
+import logging
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from geoloc.errors import InputError
 from geoloc.evaluation.embeddings import EmbeddingFile
 from geoloc.evaluation.pca import reduce_embeddings
 from geoloc.evaluation.retrieval import TruthRanks, retrieval_summary, top_percent_k, truth_ranks
@@ -24,6 +36,10 @@ from geoloc.evaluation.route_localization import (
     route_localization,
 )
 from geoloc.evaluation.search import SearchConfig
+
+log = logging.getLogger(__name__)
+# metrics.json keeps this many decimals (recall and accuracy in %)
+DECIMALS = 6
 
 
 @dataclass(frozen=True)
@@ -142,3 +158,164 @@ def metrics_markdown(metrics: dict, title: str = "Evaluation") -> str:
     lines += ["| step | accuracy (%) |", "|---|---|"]
     lines += [f"| {s} | {a:.1f} |" for s, a in enumerate(accuracy, start=1)]
     return "\n".join(lines) + "\n"
+
+
+def usable_pca_dim(num_maps: int, width: int, dim: int | None, what: str = "embeddings") -> int | None:
+    """The PCA size used for a request of ``dim`` on ``num_maps`` maps of ``width`` dimensions (None: no PCA).
+
+    Lowered to ``num_maps - 1`` (further components would be arbitrary null directions, with a warning);
+    None when ``dim`` is None or reaches ``width``.
+    """
+    if dim is None:
+        return None
+    if isinstance(dim, bool) or not isinstance(dim, int | np.integer) or dim < 1:
+        raise InputError(f"{what}: a PCA size must be a positive integer or null, got {dim!r}")
+    dim = int(dim)
+    usable = max(1, min(dim, num_maps - 1, width))
+    if usable < dim and usable < width:
+        _warn_once(f"{what}: {num_maps} maps of {width} dimensions give at most {usable} principal components; "
+                   f"PCA to {usable} instead of {dim}")
+    return None if usable >= width else usable
+
+
+@functools.lru_cache(maxsize=256)
+def _warn_once(message: str) -> None:
+    """The same capping is asked for by several variants and figures of one area: say it once."""
+    log.warning(message)
+
+
+def reduced(file: EmbeddingFile, dim: int | None, what: str | None = None) -> tuple[EmbeddingFile, int | None]:
+    """``file`` with float64 embeddings reduced by PCA to (about) ``dim``, fitted on its maps; and the size used.
+
+    See ``usable_pca_dim`` for how ``dim`` is capped; the size is None when the embeddings are kept whole.
+    """
+    what = what or file.area or file.source
+    maps = np.asarray(file.map_embeddings, np.float64)
+    queries = np.asarray(file.query_embeddings, np.float64)
+    used = usable_pca_dim(file.num_locations, file.dim, dim, what)
+    if used is not None:
+        maps, queries, _ = reduce_embeddings(maps, queries, used)
+    return file.with_embeddings(maps, queries), used
+
+
+@dataclass(frozen=True)
+class RetrievalResult:
+    """Retrieval on one file at one PCA size: ``dim`` the size searched (the embedding size without PCA)."""
+
+    requested_dim: int | None
+    pca_dim: int | None
+    dim: int
+    ranks: TruthRanks
+    summary: dict
+
+    def curve_ks(self, max_k: int) -> list[int]:
+        """1 .. min(max_k, k_max, N): the ks of a recall@k curve."""
+        return list(range(1, min(max_k, self.ranks.k_max, self.ranks.num_maps) + 1))
+
+    def top_percent_curve(self, max_percent: float, points: int = 50) -> tuple[list[float], list[float]]:
+        """(percents, recall in %) at every distinct k = ceil(N p / 100) for p up to ``max_percent``.
+
+        The percents are the exact share 100 k / N of each k (a step curve sampled where it steps).
+        """
+        n = self.ranks.num_maps
+        wanted = np.linspace(0.0, float(max_percent), points + 1)[1:]
+        ks = sorted({min(top_percent_k(n, float(p)), self.ranks.k_max) for p in wanted})
+        return [100.0 * k / n for k in ks], [float(v) for v in self.ranks.recall_curve(ks)]
+
+
+def evaluate_retrieval(
+    file: EmbeddingFile,
+    pca_dim: int | None = None,
+    *,
+    ks: Sequence[int] = (1, 5, 10),
+    percent: float = 1.0,
+    curve_max_k: int = 0,
+    curve_max_percent: float = 1.0,
+    search: SearchConfig | None = None,
+    progress: bool = False,
+) -> RetrievalResult:
+    """Recall@k and top-``percent`` % on ``file`` at PCA size ``pca_dim`` (capped, see ``usable_pca_dim``).
+
+    The ranks are exact up to the deepest of max(ks), ``curve_max_k`` and ``curve_max_percent`` % of
+    the area, so the curves can be drawn from ``RetrievalResult.ranks``.
+    """
+    file, used = reduced(file, pca_dim)
+    k_max = max(max(ks), int(curve_max_k), top_percent_k(file.num_locations, max(percent, curve_max_percent)))
+    ranks = truth_ranks(file.map_embeddings, file.query_embeddings, k_max, config=search, progress=progress)
+    summary = retrieval_summary(file.map_embeddings, file.query_embeddings, ks, percent, ranks=ranks)
+    return RetrievalResult(pca_dim, used, file.dim, ranks, summary)
+
+
+def evaluate_routes(
+    file: EmbeddingFile,
+    pca_dim: int | None = 16,
+    *,
+    culling: float | None = 50.0,
+    min_candidates: int = 100,
+    overlap: int = 5,
+    progress: bool = False,
+) -> RouteLocalization:
+    """Route localisation of the file's test routes on its embeddings reduced to ``pca_dim`` (capped)."""
+    check_culling(culling, min_candidates, overlap)
+    file, _ = reduced(file, pca_dim, f"{file.area or file.source} (routes)")
+    return route_localization(
+        file.map_embeddings,
+        file.query_embeddings,
+        file.neighbor_ptr,
+        file.neighbor_idx,
+        file.test_routes,
+        culling=culling,
+        min_candidates=min_candidates,
+        overlap=overlap,
+        progress=progress,
+    )
+
+
+def rounded(value: float) -> float:
+    """A metric as metrics.json keeps it."""
+    return round(float(value), DECIMALS)
+
+
+def recall_entry(summary: dict) -> dict[str, float]:
+    """The ``recall@...`` keys of a retrieval summary, rounded as metrics.json keeps them."""
+    return {k: rounded(v) for k, v in summary.items() if k.startswith("recall@")}
+
+
+def retrieval_metrics(
+    queries: np.ndarray,
+    maps: np.ndarray,
+    ks: Sequence[int] = (1, 5, 10),
+    pca_dim: int | None = None,
+    what: str = "retrieval",
+) -> dict[str, float]:
+    """``{"recall@1", .., "recall@1%"}`` in % for queries (K, D) against maps (K, D), query i <-> map i.
+
+    For embeddings without a street graph (a validation epoch, a partial test epoch).
+    """
+    maps = np.asarray(maps, np.float64)
+    queries = np.asarray(queries, np.float64)
+    used = usable_pca_dim(len(maps), maps.shape[1], pca_dim, what)
+    if used is not None:
+        maps, queries, _ = reduce_embeddings(maps, queries, used)
+    return recall_entry(retrieval_summary(maps, queries, ks=tuple(int(k) for k in ks), percent=1.0))
+
+
+def area_metrics(
+    file: EmbeddingFile,
+    *,
+    retrieval_dim: int | None = 128,
+    route_dim: int | None = 16,
+    culling: float | None = 50.0,
+    min_candidates: int = 100,
+    ks: Sequence[int] = (1, 5, 10),
+    search: SearchConfig | None = None,
+) -> dict:
+    """An area's entry of metrics.json: ``recall@k`` and ``recall@1%`` (PCA ``retrieval_dim``), ``route_accuracy``
+    per step (PCA ``route_dim``, ``culling``), ``num_queries``; in %, rounded to 6 decimals."""
+    retrieval = evaluate_retrieval(file, retrieval_dim, ks=tuple(int(k) for k in ks), search=search)
+    routes = evaluate_routes(file, route_dim, culling=culling, min_candidates=int(min_candidates))
+    return {
+        **recall_entry(retrieval.summary),
+        "route_accuracy": [rounded(a) for a in routes.accuracy],
+        "num_queries": int(retrieval.summary["num_queries"]),
+    }

@@ -20,12 +20,16 @@ import numpy as np  # noqa: E402
 from geoloc.data.atomic import atomic_write  # noqa: E402
 
 
-def _save(fig, path: str | os.PathLike) -> Path:
+def save_figure(fig, path: str | os.PathLike, dpi: int = 150) -> Path:
+    """Write a matplotlib figure as PNG atomically and close it."""
     path = Path(path)
     with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=150, bbox_inches="tight")
+        fig.savefig(f, format="png", dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return path
+
+
+_save = save_figure
 
 
 def recall_at_k_figure(

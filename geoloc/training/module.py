@@ -11,7 +11,8 @@ any weight is updated with it (``NonFiniteLossError``), so the last checkpoint s
 Validation (each epoch) embeds the validation area's queries and maps (one view, no augmentation)
 and logs ``val/recall@1`` etc. on the full embeddings, as the paper selects its epoch. Test embeds
 every test area (one dataloader each), writes its embedding file, and computes retrieval recall
-(PCA-128) and route accuracy (PCA-16, 50 % culling) with ``geoloc.evaluation``; rank 0 writes
+(PCA-128) and route accuracy (PCA-16, 50 % culling) from it with
+``geoloc.evaluation.area_evaluation.area_metrics``, the function geoloc-eval uses; rank 0 writes
 ``metrics.json`` and ``metrics.md`` into ``results_dir``. Under DDP every rank's embeddings are
 gathered with their row ``index`` and duplicates from sampler padding dropped, so the metrics equal
 a single process's.
@@ -263,7 +264,7 @@ class GeolocLightningModule(L.LightningModule):
         return str(getattr(dataset, "area", f"area{idx}")), dataset
 
     def on_validation_epoch_end(self) -> None:
-        from geoloc.training.area_metrics import retrieval_metrics
+        from geoloc.evaluation.area_evaluation import retrieval_metrics
 
         if self.trainer.sanity_checking:
             self._embeddings = {}
@@ -285,19 +286,45 @@ class GeolocLightningModule(L.LightningModule):
             self.log(f"val/{name}", float(np.mean(values)), prog_bar=name == "recall@1")
         self._embeddings = {}
 
-    def on_test_epoch_end(self) -> None:
-        from geoloc.training.area_metrics import evaluate_area
+    def _test_area_metrics(self, area: str, dataset: Any, rows: np.ndarray, q: np.ndarray, r: np.ndarray
+                           ) -> dict[str, Any]:
+        """metrics.json's entry of one test area from its gathered rows (K,), queries (K, D) and maps (K, D).
 
+        With every location and the area's routes, the embedding file is built (and written to
+        ``results_dir/embeddings/<area>.npz``) and measured by ``geoloc.evaluation.area_evaluation`` as
+        geoloc-eval measures it; otherwise (``limit_test_batches``, no routes file) retrieval only.
+        """
+        from geoloc.evaluation.area_evaluation import area_metrics, retrieval_metrics
+        from geoloc.evaluation.embeddings import write_embeddings
+        from geoloc.evaluation.export import area_embedding_file, dataset_routes
+
+        settings = self.evaluation
+        complete = dataset is not None and len(rows) == len(dataset) and np.array_equal(rows, np.arange(len(dataset)))
+        routes = dataset_routes(dataset) if complete and hasattr(dataset, "layout") else None
+        if routes is None:
+            if not complete:
+                log.warning("area %s: %d of %s locations evaluated (limit_test_batches?); no route localisation and "
+                            "no embedding file", area, len(rows), len(dataset) if dataset is not None else "?")
+            else:
+                log.warning("area %s: no routes/%s.npz in the dataset; route accuracy not computed", area, area)
+            metrics = retrieval_metrics(q, r, settings["recall_ks"], settings["retrieval_dim"], what=f"area {area}")
+            return {**metrics, "route_accuracy": [], "num_queries": int(len(rows))}
+        provenance = {"checkpoint": self.run_info.get("ckpt_path"), "model": self.run_info.get("config_name"),
+                      "dataset": dataset.layout.root}
+        file = area_embedding_file(area, dataset, q, r, routes, provenance)
+        if self.results_dir is not None and settings["export_embeddings"] and self.trainer.is_global_zero:
+            path = write_embeddings(Path(self.results_dir) / "embeddings" / f"{area}.npz", file)
+            log.info("area %s: embeddings written to %s", area, path)
+        return area_metrics(file, retrieval_dim=settings["retrieval_dim"], route_dim=settings["route_dim"],
+                            culling=settings["culling"], min_candidates=int(settings["culling_min_routes"]),
+                            ks=settings["recall_ks"])
+
+    def on_test_epoch_end(self) -> None:
         areas: dict[str, dict[str, Any]] = {}
         for idx, loader in enumerate(self._loaders("test")):
             area, dataset = self._area_of(loader, idx)
             rows, q, r = self._gather(idx)
-            export = None
-            if self.results_dir is not None and self.evaluation["export_embeddings"] and self.trainer.is_global_zero:
-                export = Path(self.results_dir) / "embeddings" / f"{area}.npz"
-            provenance = {"checkpoint": self.run_info.get("ckpt_path"), "model": self.run_info.get("config_name"),
-                          "dataset": getattr(getattr(dataset, "layout", None), "root", None)}
-            metrics = evaluate_area(area, dataset, rows, q, r, self.evaluation, export=export, provenance=provenance)
+            metrics = self._test_area_metrics(area, dataset, rows, q, r)
             areas[area] = metrics
             for name, value in metrics.items():
                 if name == "route_accuracy":

@@ -1,0 +1,127 @@
+"""``geoloc-localize``: the top-k locations of an area for query panoramas, with a checkpoint.
+
+    geoloc-localize ckpt_path=<file.ckpt> dataset_dir=<folder> queries=<panorama file or folder> [area=<name>] [top_k=5]
+
+The module is rebuilt from the checkpoint (``GeolocLightningModule.from_checkpoint``) and the
+area's map embeddings come from geoloc-eval's cache (exported there first when missing, with the
+checkpoint's data settings). Each query panorama is embedded and the area's locations ranked by
+similarity (``geoloc.evaluation.localize``). Printed as a table and written into the run folder:
+``localize.json`` (per query: the candidates with pano id, lat/lon, similarity; the true location
+and its rank when the query file is named ``<pano_id>.<ext>`` after a location of the area),
+``localize.csv`` (one row per query and rank) and ``candidates/<query>.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig
+
+from geoloc.apps import eval as eval_app
+from geoloc.apps.runtime import CONF_DIR, path_safe, task_wrapper
+from geoloc.errors import InputError
+
+log = logging.getLogger("geoloc.localize")
+
+
+def print_table(results: list, file: Any) -> None:
+    """The candidates of every query as a rich table on the console."""
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"top-{len(results[0].rows) if results else 0} locations in {file.area}")
+    for name in ("query", "rank", "pano id", "lat", "lon", "similarity", "true"):
+        table.add_column(name, justify="right" if name in ("rank", "lat", "lon", "similarity") else "left")
+    for r in results:
+        for rank, (row, sim) in enumerate(zip(r.rows.tolist(), r.similarity.tolist(), strict=True), start=1):
+            mark = "yes" if r.true_row == row else ""
+            table.add_row(r.query.name if rank == 1 else "", str(rank), str(file.pano_id[row]),
+                          f"{file.lat[row]:.6f}", f"{file.lon[row]:.6f}", f"{sim:.4f}", mark)
+        if r.true_row is not None and r.true_row not in r.rows:
+            table.add_row("", f"({r.true_rank + 1})", str(file.pano_id[r.true_row]), f"{file.lat[r.true_row]:.6f}",
+                          f"{file.lon[r.true_row]:.6f}", "", "true")
+    Console(width=140).print(table)
+
+
+@task_wrapper("geoloc-localize")
+def localize(cfg: DictConfig) -> list[dict]:
+    """Localise ``cfg.queries`` in ``cfg.area``; returns the candidate records (also written to the run folder)."""
+    from geoloc.data.atomic import atomic_write_text
+    from geoloc.data.formats import read_area_split
+    from geoloc.evaluation.localize import (
+        candidate_records,
+        candidates_figure,
+        check_query_images,
+        embed_queries,
+        load_query_panorama,
+        query_files,
+        write_candidates_csv,
+    )
+    from geoloc.evaluation.localize import localize as rank
+
+    if not cfg.get("queries"):
+        raise InputError("queries=<panorama file or folder> is required")
+    top_k = cfg.get("top_k")
+    if isinstance(top_k, bool) or not isinstance(top_k, int) or top_k < 1:
+        raise InputError(f"top_k must be a positive integer, got {top_k!r}")
+    paths = query_files(cfg.queries)
+    check_query_images(paths)
+    loaded = eval_app.load_model(cfg.get("ckpt_path"))
+    eval_app.apply_checkpoint_data(cfg, loaded)
+    datamodule = eval_app.build_datamodule(cfg, areas=[str(cfg.area)] if cfg.get("area") else None)
+    area = datamodule.test_areas[0]
+    if not cfg.get("area"):
+        log.info("no area given: ranking the locations of %s (the dataset's first test area)", area)
+    datamodule.test_areas = [area]
+    device = eval_app.select_device(cfg.get("device"))
+    export = eval_app.export_areas(cfg, loaded, datamodule, device)[area]
+    file = export.read()
+    size = datamodule.dataset_kwargs["panorama_size"]
+    queries = embed_queries(loaded.module, paths, size, device=device)
+    results = rank(queries, paths, file, top_k)
+    records = candidate_records(results, file)
+
+    out = Path(str(cfg.paths.output_dir))
+    print_table(results, file)
+    figures = {}
+    if cfg.get("figures", True):
+        split = read_area_split(datamodule.layout, area)
+        xy = np.column_stack([split.x, -split.minus_y])  # the split's (x, -y) back to east, north
+        for r in results:
+            name = path_safe(r.query.stem)
+            figures[str(r.query)] = candidates_figure(
+                r, file, xy, load_query_panorama(r.query, size), out / "candidates" / f"{name}.png",
+                title=f"{area}: top-{len(r.rows)} locations for {r.query.name}")
+    payload = {
+        "ckpt_path": str(loaded.path), "dataset_dir": str(datamodule.root), "area": area, "top_k": top_k,
+        "embeddings": str(export.path),
+        "queries": [{
+            "query": str(r.query),
+            "true_pano_id": None if r.true_row is None else str(file.pano_id[r.true_row]),
+            "true_rank": None if r.true_rank is None else r.true_rank + 1,
+            "candidates": [rec for rec in records if rec["query"] == str(r.query)],
+            "figure": str(figures[str(r.query)].relative_to(out)) if str(r.query) in figures else None,
+        } for r in results],
+    }
+    atomic_write_text(out / "localize.json", json.dumps(payload, indent=2) + "\n")
+    write_candidates_csv(out / "localize.csv", records)
+    known = [r for r in results if r.true_rank is not None]
+    if known:
+        hits = sum(r.true_rank < top_k for r in known)
+        log.info("%d of %d queries with a known location have it among the top %d", hits, len(known), top_k)
+    log.info("candidates: %s", out / "localize.json")
+    return records
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="localize", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    localize(cfg)
+
+
+if __name__ == "__main__":
+    main()

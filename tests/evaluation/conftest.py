@@ -1,0 +1,62 @@
+"""Fixtures of the geoloc-eval / geoloc-localize tests: a tiny checkpoint trained once, a second small city."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import compose_config
+from tests.evaluation.eval_runs import SECOND_CITY, TINY_MODEL
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """One intra-op thread: on the shared 2-core machine two spinning threads per process are far slower."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="session")
+def trained(prepared_dataset, tmp_path_factory) -> Path:
+    """The run folder of geoloc-train (tiny model, 1 epoch of 2 batches) on ``prepared_dataset``.
+
+    It holds ``checkpoints/best.ckpt`` and the training run's own test ``metrics.json``.
+    """
+    import torch
+
+    from geoloc.apps.train import train
+
+    where = tmp_path_factory.mktemp("trained")
+    cfg = compose_config("train", [*TINY_MODEL, f"dataset_dir={prepared_dataset}", "trainer.max_epochs=1",
+                                   "+trainer.limit_train_batches=2"], output_dir=where)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        train(cfg)
+    finally:
+        torch.set_num_threads(threads)
+    run = where / "run"
+    assert (run / "checkpoints" / "best.ckpt").is_file()
+    assert json.loads((run / "metrics.json").read_text())["areas"]
+    return run
+
+
+@pytest.fixture(scope="session")
+def checkpoint(trained) -> Path:
+    return trained / "checkpoints" / "best.ckpt"
+
+
+@pytest.fixture(scope="session")
+def second_city(tmp_path_factory) -> Path:
+    """A complete dataset of another synthetic city (seed 11), written by the prepare pipeline."""
+    from geoloc.prepare.pipeline import prepare_dataset
+
+    where = tmp_path_factory.mktemp("second")
+    cfg = compose_config("prepare", [*SECOND_CITY, f"dataset_dir={where / 'second-city'}"], output_dir=where)
+    return prepare_dataset(cfg).path.parent
