@@ -16,6 +16,8 @@ defaults:
   - hydra: default
   - _self_
   - experiment: null
+  # a sweeps/<name>.yaml multirun (geoloc-eval -m sweep=<name> ckpt_path=...): its params and output folder
+  - sweep: null
   - optional local: default
 
 task_name: eval
@@ -104,4 +106,5 @@ hydra:
   run:
     dir: ${paths.output_root}/${task_name}/${geoloc_path_key:${ckpt_path}}/${geoloc_path_key:${data.root}}/${geoloc_path_safe:${hydra:job.override_dirname}}
   sweep:
-    dir: ${paths.output_root}/${task_name}/multirun/${geoloc_path_key:${ckpt_path}}/${geoloc_sweep_name:${oc.select:sweep_name,null},${hydra:runtime.choices.experiment}}
+    # resolved before any job exists (no ${hydra:...} resolver then): the hydra node is read directly
+    dir: ${paths.output_root}/${task_name}/multirun/${geoloc_path_key:${ckpt_path}}/${geoloc_sweep_name:${oc.select:sweep_name,null},${hydra.runtime.choices.experiment}}
