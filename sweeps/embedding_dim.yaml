@@ -1,14 +1,15 @@
 # @package _global_
 # Regenerates Table "dimension" (Top-1 recall per test area on 16-, 32-, 64-, 128-D PCA and the full embedding of one
-# trained model). Evaluation only: geoloc-eval on one checkpoint (the pixel-to-point* DGCNN model of the paper, e.g.
-# outputs/train/multirun/fusion/5_pixel_to_point_upsampled*/checkpoints/best.ckpt).
+# trained model). Evaluation only: geoloc-eval on one checkpoint (the paper's pixel-to-point* DGCNN model).
 #
-#   geoloc-eval -m sweep=embedding_dim ckpt_path=<checkpoint> scale=cpu      # this machine (small backbones, short schedule)
-#   geoloc-eval -m sweep=embedding_dim ckpt_path=<checkpoint> scale=paper    # the paper's sizes, DDP over the GPUs present
-#   geoloc-report outputs/eval/multirun/embedding_dim
+#   geoloc-eval -m sweep=embedding_dim ckpt_path=<checkpoint> [dataset_dir=<folder>]
+#   geoloc-report outputs/eval/multirun/<checkpoint>/embedding_dim
+# <checkpoint>: the checkpoint's run folder and a hash (geoloc-eval prints the folder). The scale is the
+# checkpoint's, e.g. the paper's model of the fusion sweep at either scale:
+#   ckpt_path='outputs/train/multirun/fusion/5_pixel_to_point_upsampled,scale=cpu/checkpoints/best.ckpt'
 #
-# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
-# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+# Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm
+# hydra.launcher.gpus_per_node=1. dataset_dir: default the checkpoint's training dataset.
 defaults:
   - _base
   - _self_
