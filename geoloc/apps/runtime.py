@@ -52,7 +52,7 @@ def sweep_name(sweep: str | None, experiment: str | None) -> str:
 
 
 def job_name(num: int | str, experiment: str | None, override_dirname: str | None) -> str:
-    """A sweep job's folder: ``<num>_<experiment file>[,<overrides>]``, e.g. ``4_point_to_pixel_upsampled,scale=cpu``."""
+    """A sweep job folder: ``<num>_<experiment file>[,<overrides>]``, e.g. ``5_pixel_to_point_upsampled,scale=cpu``."""
     parts = [file_stem(experiment)] if experiment else []
     if override_dirname:
         parts.append(path_safe(override_dirname))
@@ -101,9 +101,11 @@ def task_wrapper(app: str) -> Callable[[Callable[[DictConfig], Any]], Callable[[
     """Run an app's task so that failures are reported well and loggers are closed.
 
     Bad input (``InputError``) is the user's to fix: it is printed as ``<app>: error: <message>``
-    without a traceback and the process exits with status 2. Any other failure is a bug: it is
-    logged with its traceback and re-raised, so in a multirun Hydra records the failed job and the
-    others go on. The output folder is always printed so the user can find what the job wrote.
+    without a traceback and the process exits with status 2 -- except in a multirun job, where it is
+    logged into the job's log and re-raised, so that Hydra records that job as failed and runs the
+    others (an exit would end the whole sweep). Any other failure is a bug: it is logged with its
+    traceback and re-raised, so in a multirun Hydra records the failed job and the others go on.
+    The output folder is always printed so the user can find what the job wrote.
     """
 
     def decorate(task: Callable[[DictConfig], Any]) -> Callable[[DictConfig], Any]:
@@ -113,6 +115,9 @@ def task_wrapper(app: str) -> Callable[[Callable[[DictConfig], Any]], Callable[[
                 return task(cfg)
             except InputError as e:
                 print(f"{app}: error: {e}", file=sys.stderr)
+                if _in_multirun():
+                    log.error("%s: error: %s", app, e)
+                    raise
                 sys.exit(2)
             except Exception:
                 log.error("%s failed:\n%s", app, traceback.format_exc())
@@ -126,6 +131,13 @@ def task_wrapper(app: str) -> Callable[[Callable[[DictConfig], Any]], Callable[[
         return wrapped
 
     return decorate
+
+
+def _in_multirun() -> bool:
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
 
 
 def _close_wandb() -> None:

@@ -180,7 +180,8 @@ def _last_error(folder: Path) -> str | None:
     lines: list[str] = []
     for log in sorted(folder.glob("*.log")):
         lines += [line for line in log.read_text(errors="replace").splitlines() if "error" in line.lower()]
-    return lines[-1].strip()[-300:] if lines else None
+    # the message without the logger's "[time][name][LEVEL] - " prefix
+    return re.sub(r"^(\[[^\]]*\])+\s*-\s*", "", lines[-1].strip())[-300:] if lines else None
 
 
 def _read_job(folder: Path) -> Job:

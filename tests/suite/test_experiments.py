@@ -73,10 +73,19 @@ def test_sweep_file_composes_names_its_folder_and_lists_its_rows(cfg_factory, na
     app = "geoloc-eval" if name in EVAL_SWEEPS else "geoloc-train"
     assert f"{app} -m sweep={name}" in text and "geoloc-report outputs/" in text and "Regenerates" in text
     if name in EVAL_SWEEPS:
-        return  # composed against conf/eval.yaml in test_eval_sweeps
-    cfg = cfg_factory("train", [f"sweep={name}", "scale=cpu"])
+        import geoloc.apps.eval  # noqa: F401  (registers geoloc_path_key, which names eval folders)
+
+        cfg = cfg_factory("eval", [f"sweep={name}", "ckpt_path=/runs/fusion/5_x/checkpoints/best.ckpt"])
+        assert cfg.hydra.sweep.dir.startswith(f"{tmp_path}/outputs/eval/multirun/5_x.best-")
+        assert cfg.hydra.sweep.dir.endswith(f"/{name}")
+        for row in sweep_rows(name):  # each row's deltas, composed as geoloc-eval composes them
+            row_cfg = cfg_factory("eval", [f"sweep={name}", f"experiment={row}"])
+            for key, value in DELTAS[row.removeprefix("paper/")].items():
+                assert OmegaConf.select(row_cfg, key) == value, (row, key)
+    else:
+        cfg = cfg_factory("train", [f"sweep={name}", "scale=cpu"])
+        assert cfg.hydra.sweep.dir == f"{tmp_path}/outputs/train/multirun/{name}"
     assert cfg.sweep_name == name
-    assert cfg.hydra.sweep.dir == f"{tmp_path}/outputs/train/multirun/{name}"
     assert cfg.report.paper and cfg.report.table in ("areas", "grid", "complexity")
     rows = sweep_rows(name)
     assert rows and all((EXPERIMENTS.parent / f"{r}.yaml").is_file() for r in rows)

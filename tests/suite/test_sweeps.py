@@ -91,3 +91,22 @@ def test_single_vs_multi_sweep_and_its_report(prepared_dataset, tmp_path):
         assert (report / f"top_percent_{area}.png").stat().st_size > 10_000
         assert (report / f"routes_{area}.png").stat().st_size > 10_000
     assert (report / "recall_at_1.csv").is_file() and (report / "route_at_10.csv").is_file()
+
+
+def test_a_failing_row_is_recorded_the_others_run_and_the_report_lists_it(prepared_dataset, tmp_path):
+    """A row that is bad input (model.upsample on model=add) fails alone; the sweep goes on; geoloc-report says why."""
+    out = tmp_path / "outputs"
+    with pytest.raises(AssertionError, match="failed"):  # Hydra ends a sweep with a failed job in error
+        run_app("train", "-m", "sweep=fusion", "experiment=paper/fusion/add,paper/fusion/pixel_to_point_upsampled",
+                "++model.upsample=true", *TINY, *ONE_AREA, f"dataset_dir={prepared_dataset}",
+                f"paths.output_root={out}")
+    folder = out / "train" / "multirun" / "fusion"
+    [failed] = folder.glob("0_add,*")
+    [finished] = folder.glob("1_pixel_to_point_upsampled,*")
+    assert not (failed / "metrics.json").exists() and (finished / "metrics.json").is_file()
+    run_app("report", str(folder), "print=false")
+    text = (folder / "report" / "report.md").read_text()
+    assert "2 jobs: 1 finished, 1 failed, 0 missing" in text
+    assert "- job 0, Add: **failed**: geoloc-train: error: model.upsample applies to model=point_to_pixel and " \
+           "pixel_to_point, not model=add" in text
+    assert "| Add | failed | 76.54 |" in text  # the paper's value stays beside the failed row
