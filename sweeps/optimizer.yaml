@@ -7,7 +7,9 @@
 #   geoloc-report outputs/train/multirun/optimizer
 #
 # Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm trainer=slurm
-# (see conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder> (default: the synthetic city).
+# (conf/hydra/launcher/slurm.yaml). A dataset: dataset_dir=<folder>; without one the first job prepares the
+# default synthetic city (run geoloc-prepare first when jobs run side by side). Rerun a killed sweep with
+# ckpt_path=last (each job resumes its own folder); a subset of rows: experiment=paper/<sweep>/<row>,...
 defaults:
   - _base
   - _self_
