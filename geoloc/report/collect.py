@@ -40,6 +40,7 @@ class Job:
     metrics: dict[str, Any] | None = None
     complexity: dict[str, Any] | None = None
     error: str | None = None
+    swept: list[str] = field(default_factory=list)  # the sweep's varied keys: an ad-hoc sweep's row names
 
     @property
     def status(self) -> str:
@@ -79,7 +80,10 @@ class Job:
             label = _experiment_key(experiment, "paper_row")
         if label is not None:
             return str(label)
-        return experiment.rsplit("/", 1)[-1] if experiment else f"job {self.num}"
+        if experiment:
+            return experiment.rsplit("/", 1)[-1]
+        varied = [o for o in self.overrides if o.lstrip("+~").partition("=")[0] in self.swept]
+        return ",".join(varied) or f"job {self.num}"  # an ad-hoc multirun (-m model=es,safa): model=es
 
     @property
     def column(self) -> str | None:
@@ -208,8 +212,8 @@ def collect_sweep(folder: str | Path) -> Sweep:
     if not found and not multirun.is_file():
         raise InputError(f"{folder}: neither multirun.yaml nor job folders with .hydra/ (not a multirun folder)")
     root = _load_yaml(multirun) if multirun.is_file() else (found[0].config or OmegaConf.create())
-    params = dict(OmegaConf.to_container(OmegaConf.select(root, "hydra.sweeper.params") or {}, resolve=False)) \
-        if multirun.is_file() else {}
+    params_node = OmegaConf.select(root, "hydra.sweeper.params") if multirun.is_file() else None
+    params = dict(OmegaConf.to_container(params_node, resolve=False)) if OmegaConf.is_config(params_node) else {}
     spec_node = OmegaConf.select(root, "report") if OmegaConf.is_config(root) else None
     if spec_node is None and found and found[0].config is not None:
         spec_node = OmegaConf.select(found[0].config, "report")
@@ -227,4 +231,6 @@ def collect_sweep(folder: str | Path) -> Sweep:
             if (num, expected.setting(swept)) not in present:
                 jobs.append(expected)
         jobs.sort(key=lambda j: (j.num, str(j.folder)))
+    for job in jobs:
+        job.swept = swept
     return Sweep(folder, name, spec, jobs, swept=swept)

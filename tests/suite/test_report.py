@@ -73,6 +73,19 @@ def test_expand_jobs_follows_hydra_basic_sweeper_order():
     assert expand_jobs({"experiment": "a,b,c"}, ["experiment=c"]) == [["experiment=c"]]
 
 
+def test_an_ad_hoc_multirun_names_its_rows_by_the_swept_overrides(tmp_path):
+    sweep = tmp_path / "adhoc"
+    sweep.mkdir()
+    command = ["model=es,safa", "scale=cpu"]
+    (sweep / "multirun.yaml").write_text(yaml.safe_dump({"hydra": {"sweeper": {"params": {}},
+                                                                   "overrides": {"task": command}}}))
+    _job(sweep, "0_model=es,scale=cpu", ["model=es", "scale=cpu"], {}, {"areas": _areas(1.0, 2.0, 3.0, [])})
+    collected = collect_sweep(sweep)
+    assert [(j.row, j.status) for j in collected.jobs] == [("model=es", "ok"), ("model=safa", "missing")]
+    text = write_report(collected, tmp_path / "r").read_text()
+    assert "| model=es | 1.00 | 2.00 | 3.00 |" in text and "| model=safa | missing | missing | missing |" in text
+
+
 def test_fusion_table_values_paper_beside_and_problems_listed(fusion_sweep, tmp_path):
     sweep = collect_sweep(fusion_sweep)
     assert [(j.num, j.row, j.status) for j in sweep.jobs] == [
