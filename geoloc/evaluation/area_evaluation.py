@@ -9,7 +9,9 @@ routes, and agreement with a published ranking stored in the file.
 
 PCA sizes in ``evaluate_retrieval``, ``evaluate_routes`` and ``area_metrics`` are requests: K centred
 maps span at most K - 1 directions, so a size beyond that is lowered (with a warning), and a size
-that reaches the embedding size is no PCA at all (a rotation does not change L2 distances).
+that reaches the embedding size is no PCA at all (a rotation does not change L2 distances). Sizes up
+to 128 are the leading components of one fit at 128 (``AreaPCA``), so one area's PCA variants cost
+one fit of its maps.
 Those three compute in float64, so a file's float32 embeddings and the same values gathered in a
 training process give the same metrics bit for bit.
 """
@@ -26,7 +28,7 @@ import numpy as np
 
 from geoloc.errors import InputError
 from geoloc.evaluation.embeddings import EmbeddingFile
-from geoloc.evaluation.pca import reduce_embeddings
+from geoloc.evaluation.pca import PCA, fit_pca, reduce_embeddings
 from geoloc.evaluation.retrieval import TruthRanks, retrieval_summary, top_percent_k, truth_ranks
 from geoloc.evaluation.route_localization import (
     RouteLocalization,
@@ -40,6 +42,8 @@ from geoloc.evaluation.search import SearchConfig
 log = logging.getLogger(__name__)
 # metrics.json keeps this many decimals (recall and accuracy in %)
 DECIMALS = 6
+# PCA sizes up to this are the leading components of one fit at this size (see AreaPCA)
+SHARED_FIT_DIM = 128
 
 
 @dataclass(frozen=True)
@@ -184,17 +188,53 @@ def _warn_once(message: str) -> None:
     log.warning(message)
 
 
-def reduced(file: EmbeddingFile, dim: int | None, what: str | None = None) -> tuple[EmbeddingFile, int | None]:
+class AreaPCA:
+    """The PCAs of one area, fitted on its map embeddings (N, D) in float64.
+
+    A size d up to ``SHARED_FIT_DIM`` (128) is the first d components of one fit at 128 (capped by the
+    maps, see ``usable_pca_dim``): the top eigenvectors of one covariance, so an area's 16/32/64/128
+    variants cost one fit, and a size means the same projection whatever else is asked for. A larger
+    size gets a fit of its own.
+    """
+
+    def __init__(self, maps: np.ndarray, what: str = "embeddings") -> None:
+        self.maps = maps
+        self.what = what
+        self._fits: dict[int, PCA] = {}
+
+    def pca(self, dim: int | None) -> PCA | None:
+        """The PCA of size ``dim`` (capped); None when the embeddings are kept whole."""
+        num, width = self.maps.shape
+        used = usable_pca_dim(num, width, dim, self.what)
+        if used is None:
+            return None
+        fit_dim = max(used, min(SHARED_FIT_DIM, num - 1, width))
+        if fit_dim not in self._fits:
+            self._fits[fit_dim] = fit_pca(np.asarray(self.maps, np.float64), fit_dim)
+        fit = self._fits[fit_dim]
+        return PCA(fit.mean, fit.components[:used], fit.explained_variance[:used])
+
+    def reduce(self, maps: np.ndarray, queries: np.ndarray, dim: int | None
+               ) -> tuple[np.ndarray, np.ndarray, int | None]:
+        """maps (N, D) and queries (Q, D) as float64, reduced to size ``dim``; and the size used (None: whole)."""
+        maps, queries = np.asarray(maps, np.float64), np.asarray(queries, np.float64)
+        pca = self.pca(dim)
+        if pca is None:
+            return maps, queries, None
+        return pca.transform(maps), pca.transform(queries), pca.dim
+
+
+def area_pca(file: EmbeddingFile) -> AreaPCA:
+    """The PCAs of ``file``'s area (fitted on its map embeddings)."""
+    return AreaPCA(file.map_embeddings, file.area or file.source)
+
+
+def reduced(file: EmbeddingFile, dim: int | None, pca: AreaPCA | None = None) -> tuple[EmbeddingFile, int | None]:
     """``file`` with float64 embeddings reduced by PCA to (about) ``dim``, fitted on its maps; and the size used.
 
-    See ``usable_pca_dim`` for how ``dim`` is capped; the size is None when the embeddings are kept whole.
+    ``pca``: the area's fits to reuse (``area_pca(file)``); see ``AreaPCA`` for the sizes.
     """
-    what = what or file.area or file.source
-    maps = np.asarray(file.map_embeddings, np.float64)
-    queries = np.asarray(file.query_embeddings, np.float64)
-    used = usable_pca_dim(file.num_locations, file.dim, dim, what)
-    if used is not None:
-        maps, queries, _ = reduce_embeddings(maps, queries, used)
+    maps, queries, used = (pca or area_pca(file)).reduce(file.map_embeddings, file.query_embeddings, dim)
     return file.with_embeddings(maps, queries), used
 
 
@@ -232,14 +272,15 @@ def evaluate_retrieval(
     curve_max_k: int = 0,
     curve_max_percent: float = 1.0,
     search: SearchConfig | None = None,
+    pca: AreaPCA | None = None,
     progress: bool = False,
 ) -> RetrievalResult:
     """Recall@k and top-``percent`` % on ``file`` at PCA size ``pca_dim`` (capped, see ``usable_pca_dim``).
 
     The ranks are exact up to the deepest of max(ks), ``curve_max_k`` and ``curve_max_percent`` % of
-    the area, so the curves can be drawn from ``RetrievalResult.ranks``.
+    the area, so the curves can be drawn from ``RetrievalResult.ranks``. ``pca``: the area's fits to reuse.
     """
-    file, used = reduced(file, pca_dim)
+    file, used = reduced(file, pca_dim, pca)
     k_max = max(max(ks), int(curve_max_k), top_percent_k(file.num_locations, max(percent, curve_max_percent)))
     ranks = truth_ranks(file.map_embeddings, file.query_embeddings, k_max, config=search, progress=progress)
     summary = retrieval_summary(file.map_embeddings, file.query_embeddings, ks, percent, ranks=ranks)
@@ -253,11 +294,12 @@ def evaluate_routes(
     culling: float | None = 50.0,
     min_candidates: int = 100,
     overlap: int = 5,
+    pca: AreaPCA | None = None,
     progress: bool = False,
 ) -> RouteLocalization:
     """Route localisation of the file's test routes on its embeddings reduced to ``pca_dim`` (capped)."""
     check_culling(culling, min_candidates, overlap)
-    file, _ = reduced(file, pca_dim, f"{file.area or file.source} (routes)")
+    file, _ = reduced(file, pca_dim, pca)
     return route_localization(
         file.map_embeddings,
         file.query_embeddings,
@@ -292,11 +334,7 @@ def retrieval_metrics(
 
     For embeddings without a street graph (a validation epoch, a partial test epoch).
     """
-    maps = np.asarray(maps, np.float64)
-    queries = np.asarray(queries, np.float64)
-    used = usable_pca_dim(len(maps), maps.shape[1], pca_dim, what)
-    if used is not None:
-        maps, queries, _ = reduce_embeddings(maps, queries, used)
+    maps, queries, _ = AreaPCA(np.asarray(maps), what).reduce(maps, queries, pca_dim)
     return recall_entry(retrieval_summary(maps, queries, ks=tuple(int(k) for k in ks), percent=1.0))
 
 
@@ -312,8 +350,9 @@ def area_metrics(
 ) -> dict:
     """An area's entry of metrics.json: ``recall@k`` and ``recall@1%`` (PCA ``retrieval_dim``), ``route_accuracy``
     per step (PCA ``route_dim``, ``culling``), ``num_queries``; in %, rounded to 6 decimals."""
-    retrieval = evaluate_retrieval(file, retrieval_dim, ks=tuple(int(k) for k in ks), search=search)
-    routes = evaluate_routes(file, route_dim, culling=culling, min_candidates=int(min_candidates))
+    pca = area_pca(file)
+    retrieval = evaluate_retrieval(file, retrieval_dim, ks=tuple(int(k) for k in ks), search=search, pca=pca)
+    routes = evaluate_routes(file, route_dim, culling=culling, min_candidates=int(min_candidates), pca=pca)
     return {
         **recall_entry(retrieval.summary),
         "route_accuracy": [rounded(a) for a in routes.accuracy],

@@ -26,7 +26,9 @@ import numpy as np
 
 from geoloc.errors import InputError
 from geoloc.evaluation.area_evaluation import (
+    AreaPCA,
     RetrievalResult,
+    area_pca,
     evaluate_retrieval,
     evaluate_routes,
     recall_entry,
@@ -172,6 +174,7 @@ class AreaReport:
     seconds: dict[str, float]
     path: Path | None = None
     skipped_routes: dict[str, str] = field(default_factory=dict)
+    pca: AreaPCA | None = field(default=None, compare=False, repr=False)
 
     @property
     def area(self) -> str:
@@ -238,11 +241,12 @@ def report_area(file: EmbeddingFile, settings: EvaluationSettings, path: Path | 
     """Every retrieval and route variant of ``settings`` on ``file``."""
     retrieval: dict[str, RetrievalResult] = {}
     seconds: dict[str, float] = {}
+    pca = area_pca(file)
     start = time.perf_counter()
     for dim in settings.retrieval_dims:
         retrieval[retrieval_name(dim)] = evaluate_retrieval(
             file, dim, ks=settings.recall_ks, percent=settings.percent, curve_max_k=settings.curve_max_k,
-            curve_max_percent=settings.curve_max_percent, search=settings.search, progress=progress)
+            curve_max_percent=settings.curve_max_percent, search=settings.search, pca=pca, progress=progress)
     seconds["retrieval"] = time.perf_counter() - start
     routes: dict[str, RouteLocalization] = {}
     skipped: dict[str, str] = {}
@@ -260,14 +264,14 @@ def report_area(file: EmbeddingFile, settings: EvaluationSettings, path: Path | 
         try:
             routes[name] = evaluate_routes(file, settings.route_dim, culling=culling,
                                            min_candidates=settings.min_candidates, overlap=settings.overlap,
-                                           progress=progress)
+                                           pca=pca, progress=progress)
         except InputError as e:
             if culling is not None and culling < 100:
                 raise
             skipped[name] = str(e)
             log.warning("%s: %s skipped: %s", file.area or file.source, name, e)
     seconds["routes"] = time.perf_counter() - start
-    return AreaReport(file, settings, retrieval, routes, seconds, path, skipped)
+    return AreaReport(file, settings, retrieval, routes, seconds, path, skipped, pca)
 
 
 # -- Markdown ------------------------------------------------------------------------------------------
@@ -366,7 +370,7 @@ def report_figures(
                                                         title=f"{area}: top-k % ({rep.file.num_locations} maps)")
         if layout is not None and examples > 0:
             head = rep.headline
-            file, _ = reduced(rep.file, s.retrieval_dim)
+            file, _ = reduced(rep.file, s.retrieval_dim, rep.pca)
             out[f"retrievals/{area}"] = area_retrieval_examples(
                 file.map_embeddings, file.query_embeddings, layout, read_area_split(layout, area),
                 folder / f"retrievals_{area}.png", count=examples, k=top_k, ranks=head.ranks.ranks,

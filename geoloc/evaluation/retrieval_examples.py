@@ -43,6 +43,19 @@ def top_k(maps: np.ndarray, queries: np.ndarray, k: int, config: SearchConfig | 
     return ids.astype(np.int64), np.sqrt(np.maximum(dist, 0.0))
 
 
+def example_retrievals(maps: np.ndarray, queries: np.ndarray, rows: np.ndarray, k: int,
+                       config: SearchConfig | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The k maps retrieved for the queries of ``rows`` (query i <-> map i): ids (n, k), L2 distances (n, k), and
+    ``is_true`` (n, k + 1): which column holds the true map, column k when it is not among the k (shown last)."""
+    rows = np.asarray(rows, np.int64)
+    k = min(int(k), len(maps))
+    ids, dist = top_k(maps, queries[rows], k, config)
+    is_true = np.zeros((len(rows), k + 1), bool)
+    is_true[:, :k] = ids == rows[:, None]
+    is_true[:, k] = ~is_true[:, :k].any(axis=1)
+    return ids, dist, is_true
+
+
 def _image(path: Path, what: str) -> Image.Image:
     try:
         with Image.open(path) as image:
@@ -112,9 +125,8 @@ def area_retrieval_examples(
     if len(maps) != len(split):
         raise InputError(f"area {split.name}: {len(maps)} embeddings for {len(split)} locations")
     rows = example_rows(len(maps), count)
-    k = min(k, len(maps))
-    ids, dist = top_k(maps, queries[rows], k, search_config)
-    is_true = np.zeros((len(rows), k + 1), bool)
+    ids, dist, is_true = example_retrievals(maps, queries, rows, k, search_config)
+    k = ids.shape[1]
     panoramas, tiles, labels, tile_labels = [], [], [], []
 
     def tile(j: int) -> Image.Image:
@@ -130,10 +142,8 @@ def area_retrieval_examples(
         labels.append(f"query {split.pano_id[row]}{rank}")
         tiles.append([tile(j) for j in ids[q]])
         tile_labels.append([f"#{c + 1}  d {dist[q, c]:.3f}" for c in range(k)])
-        is_true[q, :k] = ids[q] == row
-        if not is_true[q].any():  # the true map was not retrieved: show it after the k that were
+        if is_true[q, k]:  # the true map was not retrieved: shown after the k that were
             own = float(np.linalg.norm(np.asarray(maps[row], np.float64) - np.asarray(queries[row], np.float64)))
             tiles[-1].append(tile(int(row)))
             tile_labels[-1].append(f"true map  d {own:.3f}")
-            is_true[q, k] = True
     return retrieval_examples_figure(panoramas, tiles, is_true, labels, tile_labels, path, title)

@@ -255,3 +255,20 @@ def test_bad_checkpoints_and_areas(checkpoint, prepared_dataset, tmp_path, capsy
     assert f"dataset_dir={tmp_path / 'nowhere'}: dataset folder not found" in message
     assert "evaluation.culling" in _error(capsys, tmp_path / "g", f"ckpt_path={checkpoint}", data,
                                           "evaluation.culling=150")
+
+
+def test_ivfpq_search_and_complexity_only(checkpoint, prepared_dataset, tmp_path):
+    common = [f"ckpt_path={checkpoint}", f"dataset_dir={prepared_dataset}", "data.test_areas=[test_grid]",
+              "figures.enabled=false", "evaluation.pca_dims=[]", "evaluation.culling=50"]
+    # one cell and 16 PQ codes of 4 bits: the 46 maps can train it; distances are approximate
+    _, metrics, _ = run_eval(tmp_path / "a", *common, "evaluation.retrieval_dim=null", "evaluation.search.kind=ivfpq",
+                             "evaluation.search.nlist=1", "evaluation.search.nbits=4", "evaluation.search.m=16")
+    m = metrics["areas"]["test_grid"]
+    assert metrics["evaluation"]["search"]["kind"] == "ivfpq"
+    assert 0 <= m["recall@1"] <= m["recall@5"] <= m["recall@10"] <= 100 and m["num_queries"] == 46
+    assert m["retrieval"]["full"]["recall_at_k"]["k"] == list(range(1, 21))
+    # complexity only: no area is embedded
+    run, only, _ = run_eval(tmp_path / "b", *common, "evaluate=false", "complexity=true",
+                            "complexity_options.repeats=2", "complexity_options.warmup=0")
+    assert only["areas"] == {} and only["complexity"]["params"] > 0
+    assert not (tmp_path / "b" / "outputs" / "eval" / "cache").exists()
