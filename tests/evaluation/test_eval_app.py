@@ -210,11 +210,11 @@ def test_a_city_the_checkpoint_never_saw(checkpoint, second_city, tmp_path):
 def test_multirun_over_evaluation_keys(checkpoint, prepared_dataset, tmp_path):
     cmd = [sys.executable, "-m", "geoloc.apps.eval", "-m", f"ckpt_path={checkpoint}", f"dataset_dir={prepared_dataset}",
            "data.test_areas=[test_grid]", "figures.enabled=false", "evaluation.pca_dims=[]",
-           "evaluation.culling=50,100", f"paths.output_root={tmp_path}", f"hydra.sweep.dir={tmp_path / 'sweep'}",
-           *QUICK_EVAL]
+           "evaluation.culling=50,100", f"paths.output_root={tmp_path}", *QUICK_EVAL]
     done = subprocess.run(cmd, cwd=REPO, env=eval_env(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
-    jobs = sorted((tmp_path / "sweep").glob("*/metrics.json"), key=lambda p: int(p.parent.name.split("_")[0]))
+    sweep = tmp_path / "eval" / "multirun" / path_key(str(checkpoint)) / "adhoc"
+    jobs = sorted(sweep.glob("*/metrics.json"), key=lambda p: int(p.parent.name.split("_")[0]))
     assert len(jobs) == 2 and all("evaluation.culling=" in p.parent.name for p in jobs)
     m50, m100 = (json.loads(p.read_text())["areas"]["test_grid"] for p in jobs)
     assert m50["culling"] == 50 and m100["culling"] == 100
