@@ -330,12 +330,15 @@ def evaluation_markdown(payload: Mapping[str, Any]) -> str:
 
 # -- figures -------------------------------------------------------------------------------------------
 def variant_label(result: RetrievalResult) -> str:
-    """``full (512-D)``, ``PCA 16``, or ``PCA 128 -> 45`` when the area's maps allow fewer components."""
+    """``full (512-D)``, ``PCA 16``, ``PCA 128 -> 45`` when the area's maps allow fewer components, or
+    ``PCA 128: full (64-D)`` when the embeddings are no larger."""
     if result.requested_dim is None:
         return f"full ({result.dim}-D)"
-    if result.requested_dim != result.dim:
-        return f"PCA {result.requested_dim} -> {result.dim}"
-    return f"PCA {result.dim}"
+    if result.pca_dim is None:
+        return f"PCA {result.requested_dim}: full ({result.dim}-D)"
+    if result.requested_dim != result.pca_dim:
+        return f"PCA {result.requested_dim} -> {result.pca_dim}"
+    return f"PCA {result.pca_dim}"
 
 
 def report_figures(
