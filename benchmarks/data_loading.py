@@ -9,7 +9,9 @@ StreetLearn size, decoded in draft mode) or 448 x 224 (the network size). It the
 
 1. one process (torch limited to one thread, as in a DataLoader worker): samples/s and the time of
    each stage (panorama decode, panorama views, tile, crop, point views);
-2. a DataLoader with 2 workers and batches of 32.
+2. CPU ms per augmented view of geoloc's image transform against the torchvision composition on
+   PIL images that it reproduces (``tests/data/test_augmentation.py`` checks they are equal);
+3. a DataLoader with 2 workers and batches of 32.
 
     .venv/bin/python benchmarks/data_loading.py                 # both panorama sizes
     .venv/bin/python benchmarks/data_loading.py --panorama 1664 --samples 300 --workers 2
@@ -25,14 +27,19 @@ import platform
 import statistics
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import torch
-from PIL import Image, ImageDraw
+from PIL import Image, ImageChops, ImageDraw
 from torch.utils.data import DataLoader
+from torchvision import transforms
+from torchvision.transforms import functional as TF
+from torchvision.transforms import v2
 from tqdm import tqdm
 
+from geoloc.data.augmentation import IMAGENET_MEAN, IMAGENET_STD, ImageAugmentation
 from geoloc.data.dataset import GeolocDataset
 from geoloc.data.formats import AreaSplit, Nodes, write_area_split, write_nodes
 from geoloc.data.layout import DatasetLayout
@@ -165,7 +172,7 @@ def write_dataset(root: Path, locations: int, panorama_width: int, density: floa
 
 
 def single_process(ds: GeolocDataset, samples: int, stages: bool = False) -> dict:
-    """Samples/s in this process, and (``stages``) the median milliseconds of each stage."""
+    """Samples/s in this process, and (``stages``) the median CPU milliseconds of each stage."""
     rng = np.random.default_rng(1)
     order = rng.integers(len(ds), size=samples)
     for i in order[:10]:  # warm-up: caches, page cache, lazy imports
@@ -185,22 +192,20 @@ def single_process(ds: GeolocDataset, samples: int, stages: bool = False) -> dic
     gen = np.random.default_rng(2)
     for i in order[: min(samples, 100)]:
         i = int(i)
-        t0 = time.perf_counter()
-        image = ds.load_panorama(i)
-        t1 = time.perf_counter()
-        for _ in range(ds.views):
-            ds.panorama_transform(image, gen)
-        t2 = time.perf_counter()
-        image = ds.load_tile(i)
-        t3 = time.perf_counter()
-        for _ in range(ds.views):
-            ds.tile_transform(image, gen)
-        t4 = time.perf_counter()
+        t0 = time.process_time()
+        image = ds.read_panorama(i)
+        t1 = time.process_time()
+        ds.panorama_transform.views(image, gen, ds.views)
+        t2 = time.process_time()
+        image = ds.read_tile(i)
+        t3 = time.process_time()
+        ds.tile_transform.views(image, gen, ds.views)
+        t4 = time.process_time()
         xyz, labels = ds.crop(i)
-        t5 = time.perf_counter()
+        t5 = time.process_time()
         for _ in range(ds.views):
             ds._point_view(xyz, labels, gen, i)
-        t6 = time.perf_counter()
+        t6 = time.process_time()
         for key, value in zip(times, np.diff([t0, t1, t2, t3, t4, t5, t6]), strict=True):
             times[key].append(value * 1000)
     crop_sizes = [ds.crop(int(i))[0].shape[0] for i in order[:50]]
@@ -210,6 +215,50 @@ def single_process(ds: GeolocDataset, samples: int, stages: bool = False) -> dic
         "stages": {k: statistics.median(v) for k, v in times.items()},
         "crop_points": statistics.median(crop_sizes),
     }
+
+
+def torchvision_views(image: Image.Image, aug: ImageAugmentation, rng: np.random.Generator, count: int) -> torch.Tensor:
+    """The views as the torchvision composition computes them on PIL images (geoloc's before its numpy jitter)."""
+    jitter = transforms.ColorJitter(*aug.color_jitter) if aug.color_jitter else None
+    e = aug.erasing
+    erasing = transforms.RandomErasing(p=e.p, scale=e.scale, ratio=e.ratio, value=e.value, inplace=True) if e else None
+    noise = v2.GaussianNoise(mean=0.0, sigma=aug.noise_std, clip=False) if aug.noise_std > 0 else None
+    views = []
+    for _ in range(count):
+        view = image
+        if aug.yaw_shift_deg > 0:
+            shift = rng.uniform(-aug.yaw_shift_deg, aug.yaw_shift_deg) / 360.0 * view.width
+            whole = int(np.floor(shift))
+            shifted = ImageChops.offset(view, -whole, 0)
+            view = Image.blend(shifted, ImageChops.offset(view, -whole - 1, 0), shift - whole)
+        if jitter is not None:
+            view = jitter(view)
+        x = TF.normalize(TF.to_tensor(view), IMAGENET_MEAN, IMAGENET_STD, inplace=True)
+        if erasing is not None:
+            x = erasing(x)
+        if noise is not None:
+            x = noise(x)
+        views.append(x)
+    return torch.stack(views)
+
+
+def view_times(ds: GeolocDataset, repeats: int = 50) -> dict[str, tuple[float, float]]:
+    """CPU ms per augmented view, geoloc's transform against the torchvision composition, panorama and tile."""
+    out = {}
+    for name, read, transform in (("panorama", ds.read_panorama, ds.panorama_transform),
+                                  ("tile", ds.read_tile, ds.tile_transform)):
+        planar = read(0)
+        image = Image.fromarray(np.ascontiguousarray(planar.transpose(1, 2, 0)))
+        times = []
+        reference = partial(torchvision_views, aug=transform.augmentation)
+        for runner, source in ((transform.views, planar), (reference, image)):
+            runner(source, rng=np.random.default_rng(0), count=2)
+            cpu = time.process_time()
+            for _ in range(repeats):
+                runner(source, rng=np.random.default_rng(0), count=2)
+            times.append((time.process_time() - cpu) / repeats / 2 * 1000)
+        out[name] = (times[0], times[1])
+    return out
 
 
 def loader_rate(ds: GeolocDataset, workers: int, batches: int, batch_size: int = 32) -> float:
@@ -251,9 +300,12 @@ def run(panorama_width: int, args: argparse.Namespace) -> tuple[list[str], str]:
         for label, kwargs in others:
             r = single_process(GeolocDataset(root, AREA, **kwargs, **common), args.samples)
             lines.append(f"| {size} | {label} | {r['rate']:.1f} | {r['cpu_rate']:.1f} | | | | | | |")
+        views = view_times(train)
         extra = (
             f"{panorama_width}-wide JPEGs of ~{stats['jpeg_kb']:.0f} KB; cloud {stats['points']:,} points, "
-            f"median crop {one['crop_points']:,.0f} points"
+            f"median crop {one['crop_points']:,.0f} points; CPU ms per augmented view, geoloc | torchvision "
+            f"composition on PIL: panorama {views['panorama'][0]:.2f} | {views['panorama'][1]:.2f}, "
+            f"tile {views['tile'][0]:.2f} | {views['tile'][1]:.2f}"
         )
         if args.workers:
             rate = loader_rate(train, args.workers, args.batches)
@@ -280,8 +332,8 @@ def main() -> None:
         f"{time.strftime('%Y-%m-%d')}"
     )
     header = (
-        "| panorama file | sample | samples/s (1 process, wall) | samples per CPU-second | pano decode ms | "
-        "pano views ms | tile decode ms | tile views ms | crop ms | point views ms |\n"
+        "| panorama file | sample | samples/s (1 process, wall) | samples per CPU-second | CPU ms: pano decode | "
+        "pano views (2) | tile decode | tile views (2) | crop | point views (2) |\n"
         "|---|---|---|---|---|---|---|---|---|---|"
     )
     out = [header]

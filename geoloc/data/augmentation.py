@@ -32,7 +32,8 @@ import torch
 from PIL import Image
 from torchvision import transforms
 
-from geoloc.data.color_jitter import ColorJitter, blend, planar_rgb, to_tensor_table
+from geoloc.data.color_jitter import ColorJitter, blend
+from geoloc.data.planar import planar_rgb, to_tensor_table
 from geoloc.errors import InputError
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)

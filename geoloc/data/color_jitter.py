@@ -13,14 +13,15 @@ path is a float HSV, a few grey levels away from the PIL result), so it is writt
 - **hue** is torchvision's PIL ``adjust_hue``: PIL's uint8 HSV, the hue channel shifted by
   ``int(hue_factor * 255)`` with wrap-around, back to RGB. The RGB -> HSV tables are computed by
   PIL itself at first use (PIL's hue is a function of the channel differences, its saturation of
-  (max - min, max), so three 64k tables hold it exactly); HSV -> RGB reproduces PIL's arithmetic
+  (max - min, max): a 3 x 64k and a 64k table hold them exactly); HSV -> RGB reproduces PIL's arithmetic
   (float32 and float64 where its C code uses them).
 
 Parameters are drawn by ``torchvision.transforms.ColorJitter.get_params`` from torch's generator,
 the same draws in the same order as torchvision's ``forward``, so with the same torch seed the
 output equals torchvision's, pixel for pixel (``tests/data/test_color_jitter.py`` checks it on
 random images, every 8-bit colour for the HSV round trip, and every pair of levels for ``blend``).
-About 3x faster than the PIL path for a 448 x 224 view.
+For a 448 x 224 view (one CPU thread, loaded build VM): hue 1.0 against PIL's 3.7 ms, the whole
+jitter 1.9 against 4.9 ms.
 """
 
 from __future__ import annotations
@@ -30,7 +31,6 @@ from functools import cache
 import numpy as np
 from PIL import Image
 from torchvision import transforms
-from torchvision.transforms import functional as TF
 
 # -- blends (ImageEnhance) -------------------------------------------------------------------------
 
@@ -228,6 +228,8 @@ class ColorJitter:
     def __init__(self, brightness: float = 0.0, contrast: float = 0.0, saturation: float = 0.0,
                  hue: float = 0.0) -> None:
         self.reference = transforms.ColorJitter(brightness, contrast, saturation, hue)
+        if self.reference.hue is not None:
+            _hsv_tables()  # built now (55 ms): DataLoader workers forked later share them
 
     def __call__(self, planar: np.ndarray) -> np.ndarray:
         """(3, H, W) uint8 RGB -> (3, H, W) uint8 RGB, jittered."""
@@ -248,23 +250,7 @@ class ColorJitter:
         return f"exact numpy {self.reference!r}"
 
 
-def planar_rgb(image: Image.Image) -> np.ndarray:
-    """A PIL RGB image as a planar (3, H, W) uint8 array (a copy)."""
-    if image.mode != "RGB":
-        image = image.convert("RGB")
-    return np.ascontiguousarray(np.asarray(image).transpose(2, 0, 1))
-
-
-def to_tensor_table(normalize: bool, mean: tuple[float, ...], std: tuple[float, ...]) -> np.ndarray:
-    """(3, 256) float32: ``to_tensor`` (and ``normalize``) of every level per channel, by torchvision itself."""
-    ramp = np.repeat(np.arange(256, dtype=np.uint8)[None, :, None], 3, axis=2)  # a 256 x 1 RGB image
-    x = TF.to_tensor(Image.fromarray(ramp))
-    if normalize:
-        x = TF.normalize(x, mean, std, inplace=True)
-    return np.ascontiguousarray(x.reshape(3, 256).numpy())
-
-
 __all__ = [
     "ColorJitter", "adjust_brightness", "adjust_contrast", "adjust_hue", "adjust_saturation", "blend", "hsv_to_rgb",
-    "luma", "planar_rgb", "rgb_to_hsv", "to_tensor_table",
+    "luma", "rgb_to_hsv",
 ]

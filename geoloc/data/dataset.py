@@ -5,13 +5,18 @@ A sample (``docs/architecture.md``, "Batches") holds V views stacked on the firs
 (V, N, 24) one-hot, ``xyz`` (V, N, 3) metres in the heading frame relative to the location, plus
 ``index``, ``global_index``, ``lat``, ``lon``, ``heading``. Only the modalities asked for are read
 and computed. The panorama, tile and crop are read once per sample; each view augments them
-independently (in training; evaluation samples are not augmented).
+independently (in training; evaluation samples are not augmented). Images are read as planar
+(3, H, W) uint8 arrays (``read_panorama``, ``read_tile``; ``load_*`` give the same as PIL images)
+and the transforms write their V float views straight into the sample. A panorama file larger than
+the network size (StreetLearn's 1664 x 832) is decoded in JPEG draft mode and resized by
+``planar.resize_planar`` (PIL's bilinear filter, within one grey level of PIL's own resize).
 
 Randomness: in training each process (main or DataLoader worker) owns a numpy generator, seeded
 from torch's per-worker seed (see ``GeolocDataModule``'s ``seed_worker``); in evaluation every
 sample draws from ``SeedSequence([seed, index])``, so every evaluation sees the same points.
-torchvision's augmentations draw from torch's global generator, which is seeded per sample from
-that numpy generator inside ``torch.random.fork_rng`` (the caller's torch stream is untouched).
+torchvision's augmentations draw from torch's global CPU generator, which is seeded per sample from
+that numpy generator inside ``torch.random.fork_rng`` (the caller's torch stream, CUDA's included,
+is untouched).
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ from geoloc.data.city_cloud import CityCloud
 from geoloc.data.crop import bounding_half, crop_file_dirs, crop_rotated, read_crop_file
 from geoloc.data.formats import DatasetFormatError, read_area_split, read_nodes
 from geoloc.data.layout import DatasetLayout
+from geoloc.data.planar import planar_rgb, resize_planar
 from geoloc.data.point_sampling import PointSampling, pc_normalize, sample_points
 from geoloc.errors import InputError
 from geoloc.world.categories import category, onehot
@@ -243,8 +249,8 @@ class GeolocDataset(Dataset):
     def _where(self, i: int) -> str:
         return f"location {self.split.pano_id[i]} (row {i} of area {self.area!r})"
 
-    def load_panorama(self, i: int) -> Image.Image:
-        """The panorama of row ``i`` as an RGB image of the network size (Wp x Hp)."""
+    def read_panorama(self, i: int) -> np.ndarray:
+        """The panorama of row ``i`` at the network size, planar RGB (3, Hp, Wp) uint8 (``planar.resize_planar``)."""
         city, pano_id = self.split.city[i], self.split.pano_id[i]
         path = self.layout.panorama(city, pano_id)
         h, w = self.panorama_hw
@@ -252,29 +258,34 @@ class GeolocDataset(Dataset):
             with Image.open(path) as image:
                 image.draft("RGB", (w, h))  # JPEG: decode at 1/2, 1/4 or 1/8 scale when that still covers (w, h)
                 image.load()
-                if image.mode != "RGB":  # an RGB JPEG needs no copy
-                    image = image.convert("RGB")
+                return resize_planar(image, (w, h))
         except FileNotFoundError:
             raise DatasetFormatError(f"{path}: panorama not found ({self._where(i)})") from None
         except (OSError, SyntaxError, ValueError) as e:
             raise DatasetFormatError(f"{path}: cannot decode the panorama ({e}; {self._where(i)})") from None
-        if image.size != (w, h):
-            image = image.resize((w, h), Image.Resampling.BILINEAR)
-        return image
 
-    def load_tile(self, i: int) -> Image.Image:
-        """The z18 tile of row ``i`` (RGBA PNG) as an RGB image of S x S."""
+    def load_panorama(self, i: int) -> Image.Image:
+        """The panorama of row ``i`` as an RGB image of the network size (Wp x Hp)."""
+        return Image.fromarray(np.ascontiguousarray(self.read_panorama(i).transpose(1, 2, 0)))
+
+    def read_tile(self, i: int) -> np.ndarray:
+        """The z18 tile of row ``i`` (RGBA PNG) without its alpha, planar RGB (3, S, S) uint8 at the network size."""
         path = self.layout.tile(self.split.city[i], int(self.split.global_index[i]))
         try:
             with Image.open(path) as image:
-                image = image.convert("RGB")  # drops alpha like the published loader
+                image = image.convert("RGB")  # drops alpha like the published loader (converted, not composited)
         except FileNotFoundError:
             raise DatasetFormatError(f"{path}: tile not found ({self._where(i)})") from None
         except (OSError, SyntaxError, ValueError) as e:
             raise DatasetFormatError(f"{path}: cannot decode the tile ({e}; {self._where(i)})") from None
         if image.size != (self.tile_size, self.tile_size):
+            # PIL's own resize (exact, as the tests pin it): 0.2 ms more than torch's, far less than a panorama's
             image = image.resize((self.tile_size, self.tile_size), Image.Resampling.BILINEAR)
-        return image
+        return planar_rgb(image)
+
+    def load_tile(self, i: int) -> Image.Image:
+        """The z18 tile of row ``i`` as an RGB image of S x S."""
+        return Image.fromarray(np.ascontiguousarray(self.read_tile(i).transpose(1, 2, 0)))
 
     def crop(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """The crop of row ``i``: ``xyz`` (M, 3) float32 heading frame relative to the location, ``labels`` (M,) uint8.
@@ -313,7 +324,7 @@ class GeolocDataset(Dataset):
             xyz = jitter_points(xyz, rng, aug.jitter_sigma_m, aug.jitter_clip_m)
         if aug.remove_fraction is not None:
             kept = remove_random_points(xyz.shape[0], rng, aug.remove_fraction)
-            xyz, labels = xyz[kept], labels[kept]
+            xyz, labels = np.take(xyz, kept, axis=0), labels[kept]  # take: rows of (M, 3) 3x faster
         s = self.sampling
         chosen, short = sample_points(xyz, s.num_points, s.method, rng, quick=s.quick)
         if short:
@@ -323,7 +334,7 @@ class GeolocDataset(Dataset):
                             "in dataset.short_crops)", self._where(i), xyz.shape[0], s.num_points)
         if aug.shuffle:
             chosen = rng.permutation(chosen)
-        sampled = xyz[chosen]
+        sampled = np.take(xyz, chosen, axis=0)
         return {"points": pc_normalize(sampled), "labels": onehot(labels[chosen]), "xyz": sampled}
 
     def __getitem__(self, index: int) -> dict:
@@ -341,9 +352,9 @@ class GeolocDataset(Dataset):
                     torch.default_generator.manual_seed(torch_seed)
                 # each transform writes its V views straight into the (V, 3, H, W) sample
                 if "panorama" in self.modalities:
-                    sample["panorama"] = self.panorama_transform.views(self.load_panorama(i), rng, self.views)
+                    sample["panorama"] = self.panorama_transform.views(self.read_panorama(i), rng, self.views)
                 if "tile" in self.modalities:
-                    sample["tile"] = self.tile_transform.views(self.load_tile(i), rng, self.views)
+                    sample["tile"] = self.tile_transform.views(self.read_tile(i), rng, self.views)
         if "points" in self.modalities:
             xyz, labels = self.crop(i)
             views = [self._point_view(xyz, labels, rng, i) for _ in range(self.views)]

@@ -116,18 +116,6 @@ def test_color_jitter_equals_torchvision_for_the_same_seed():
     np.testing.assert_array_equal(cj.ColorJitter()(planar), planar)
 
 
-def test_to_tensor_table_is_torchvisions_to_tensor_and_normalize():
-    from torchvision.transforms import functional as TF
-
-    planar = sample_image(seed=6)
-    table = cj.to_tensor_table(True, (0.485, 0.456, 0.406), (0.229, 0.224, 0.225))
-    expected = TF.normalize(TF.to_tensor(pil_of(planar)), (0.485, 0.456, 0.406), (0.229, 0.224, 0.225))
-    got = np.stack([table[c][planar[c]] for c in range(3)])
-    assert np.array_equal(got, expected.numpy())
-    raw = cj.to_tensor_table(False, (0.0,) * 3, (1.0,) * 3)
-    assert np.array_equal(np.stack([raw[c][planar[c]] for c in range(3)]), TF.to_tensor(pil_of(planar)).numpy())
-
-
 @pytest.mark.slow
 def test_hsv_conversions_and_hue_equal_pil_for_every_colour():
     every = np.arange(1 << 24, dtype=np.uint32)
