@@ -191,6 +191,8 @@ class ImageTransform:
         numpy draws (the yaw) come from ``rng``, torchvision's from torch's generator (seeded by the
         caller), view by view in the order of the single-view transform.
         """
+        if count < 1:
+            raise ValueError(f"views: count must be at least 1, got {count}")
         planar = image if isinstance(image, np.ndarray) else planar_rgb(image)
         if planar.ndim != 3 or planar.shape[0] != 3 or planar.dtype != np.uint8:
             raise ValueError(f"expected a planar (3, H, W) uint8 RGB image, got {planar.shape} {planar.dtype}")
