@@ -39,7 +39,8 @@ complexity_options:
 device: auto
 # Shown in metrics.json as config_name; null: model=<the checkpoint's model name>.
 config_name: null
-# What geoloc-eval returns to sweepers: the mean over areas of this headline metric.
+# What geoloc-eval returns to sweepers: the mean over areas of this headline metric (recall@1, recall@1%, ...,
+# or route@<step> for the headline route accuracy at that step).
 optimized_metric: recall@1
 progress: true
 

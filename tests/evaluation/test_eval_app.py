@@ -272,3 +272,13 @@ def test_ivfpq_search_and_complexity_only(checkpoint, prepared_dataset, tmp_path
                             "complexity_options.repeats=2", "complexity_options.warmup=0")
     assert only["areas"] == {} and only["complexity"]["params"] > 0
     assert not (tmp_path / "b" / "outputs" / "eval" / "cache").exists()
+
+
+def test_the_value_returned_to_sweepers():
+    from geoloc.apps.eval import optimized_value
+
+    payload = {"areas": {"a": {"recall@1": 10.0, "route_accuracy": [1.0, 30.0]},
+                         "b": {"recall@1": 20.0, "route_accuracy": [3.0, 50.0]}}}
+    assert optimized_value(payload, "recall@1") == 15.0
+    assert optimized_value(payload, "route@2") == 40.0
+    assert optimized_value(payload, "route@3") is None and optimized_value(payload, None) is None
