@@ -37,7 +37,7 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from geoloc.apps.runtime import CONF_DIR, path_safe, task_wrapper
+from geoloc.apps.runtime import CONF_DIR, instantiate_group, path_safe, task_wrapper
 from geoloc.errors import InputError
 
 log = logging.getLogger("geoloc.eval")
@@ -108,10 +108,7 @@ def load_model(ckpt_path: str | None) -> LoadedCheckpoint:
     path = Path(str(ckpt_path)).expanduser()
     if path.is_dir():
         raise InputError(f"ckpt_path={path}: a folder; give the checkpoint file (e.g. {path}/checkpoints/best.ckpt)")
-    try:
-        checkpoint = load_checkpoint(path)
-    except OSError as e:  # torch's zip reader says "Invalid argument" for a truncated file
-        raise InputError(f"{path}: cannot read the checkpoint (truncated or not a torch file: {e})") from None
+    checkpoint = load_checkpoint(path)
     try:
         module = GeolocLightningModule.from_checkpoint(path)
     except InstantiationException as e:
@@ -304,7 +301,6 @@ def optimized_value(payload: Mapping[str, Any], name: str | None) -> float | Non
 
 def run(cfg: DictConfig) -> dict[str, Any]:
     """Evaluate as ``cfg`` says; returns the metrics.json payload (also written to the run folder)."""
-    from geoloc.apps.train import _instantiate_group
     from geoloc.data.atomic import atomic_write_text
     from geoloc.data.layout import DatasetLayout
     from geoloc.evaluation.area_report import EvaluationSettings, evaluation_markdown, report_area, report_figures
@@ -318,7 +314,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         log.info("config:\n%s", OmegaConf.to_yaml(cfg, resolve=True))
     datamodule = build_datamodule(cfg)
     device = select_device(cfg.get("device"))
-    loggers = _instantiate_group(cfg.get("logger"), "logger")
+    loggers = instantiate_group(cfg.get("logger"), "logger")
 
     payload: dict[str, Any] = {"areas": {}, "config_name": config_name(cfg, loaded), "ckpt_path": str(loaded.path),
                                "task": "eval", "dataset_dir": str(datamodule.root),

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from geoloc.errors import InputError
@@ -138,6 +139,20 @@ def _in_multirun() -> bool:
     from hydra.types import RunMode
 
     return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
+
+
+def instantiate_group(group: DictConfig | None, what: str) -> list[Any]:
+    """Every ``_target_`` entry of a callbacks / logger group; an entry without one is an error."""
+    objects: list[Any] = []
+    if not group:
+        return objects
+    for key, conf in group.items():
+        if conf is None:
+            continue
+        if not isinstance(conf, DictConfig) or "_target_" not in conf:
+            raise InputError(f"{what}.{key} has no _target_ (set it to null to drop the entry)")
+        objects.append(instantiate(conf))
+    return objects
 
 
 def _close_wandb() -> None:

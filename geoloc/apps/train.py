@@ -22,7 +22,7 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from geoloc.apps.runtime import CONF_DIR, path_safe, task_wrapper
+from geoloc.apps.runtime import CONF_DIR, instantiate_group, path_safe, task_wrapper
 from geoloc.errors import InputError
 
 log = logging.getLogger("geoloc.train")
@@ -101,20 +101,6 @@ def ensure_dataset(cfg: DictConfig) -> Path:
     return prepare_dataset(prepare_cfg).path.parent.resolve()
 
 
-def _instantiate_group(group: DictConfig | None, what: str) -> list[Any]:
-    """Every ``_target_`` entry of a callbacks / logger group; an entry without one is an error."""
-    objects: list[Any] = []
-    if not group:
-        return objects
-    for key, conf in group.items():
-        if conf is None:
-            continue
-        if not isinstance(conf, DictConfig) or "_target_" not in conf:
-            raise InputError(f"{what}.{key} has no _target_ (set it to null to drop the entry)")
-        objects.append(hydra.utils.instantiate(conf))
-    return objects
-
-
 def _guard_run_folder(cfg: DictConfig, run_dir: Path, ckpt: Path | None) -> None:
     """A fresh run must not overwrite another run's checkpoints unless asked to."""
     folder = run_dir / "checkpoints"
@@ -185,8 +171,8 @@ def run(cfg: DictConfig) -> tuple[dict[str, Any], Any]:
                                    evaluation=_plain(cfg.get("evaluation")))
     _model_modalities(cfg, bool(getattr(module.model, "uses_points", True)))
     datamodule = hydra.utils.instantiate(cfg.data)
-    callbacks = _instantiate_group(cfg.get("callbacks"), "callbacks")
-    loggers = _instantiate_group(cfg.get("logger"), "logger")
+    callbacks = instantiate_group(cfg.get("callbacks"), "callbacks")
+    loggers = instantiate_group(cfg.get("logger"), "logger")
     trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
     for logger in trainer.loggers:
         logger.log_hyperparams({k: _plain(cfg.get(k)) for k in

@@ -35,7 +35,7 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     except pickle.UnpicklingError as e:
         raise InputError(f"{path}: not a plain-data checkpoint, refusing to unpickle it ({str(e).splitlines()[0]})"
                          ) from None
-    except (RuntimeError, EOFError, zipfile.BadZipFile) as e:
+    except (RuntimeError, EOFError, OSError, zipfile.BadZipFile) as e:  # a truncated zip reads as OSError(22)
         raise InputError(f"{path}: cannot read the checkpoint (truncated or not a torch file: {e})") from None
     if not isinstance(checkpoint, dict) or "state_dict" not in checkpoint:
         raise InputError(f"{path}: not a Lightning checkpoint (no state_dict)")
