@@ -42,7 +42,7 @@ from geoloc.data.city_cloud import CityCloud
 from geoloc.data.crop import bounding_half, crop_file_dirs, crop_rotated, read_crop_file
 from geoloc.data.formats import DatasetFormatError, read_area_split, read_nodes
 from geoloc.data.layout import DatasetLayout
-from geoloc.data.planar import planar_rgb, resize_planar
+from geoloc.data.planar import decode_panorama, planar_rgb
 from geoloc.data.point_sampling import PointSampling, pc_normalize, sample_points
 from geoloc.errors import InputError
 from geoloc.world.categories import category, onehot
@@ -255,10 +255,7 @@ class GeolocDataset(Dataset):
         path = self.layout.panorama(city, pano_id)
         h, w = self.panorama_hw
         try:
-            with Image.open(path) as image:
-                image.draft("RGB", (w, h))  # JPEG: decode at 1/2, 1/4 or 1/8 scale when that still covers (w, h)
-                image.load()
-                return resize_planar(image, (w, h))
+            return decode_panorama(path, (w, h))
         except FileNotFoundError:
             raise DatasetFormatError(f"{path}: panorama not found ({self._where(i)})") from None
         except (OSError, SyntaxError, ValueError) as e:

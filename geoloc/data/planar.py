@@ -13,6 +13,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import torch
 from PIL import Image
@@ -51,3 +53,16 @@ def to_tensor_table(normalize: bool, mean: tuple[float, ...], std: tuple[float, 
     if normalize:
         x = TF.normalize(x, mean, std, inplace=True)
     return np.ascontiguousarray(x.reshape(3, 256).numpy())
+
+
+def decode_panorama(path: str | os.PathLike, size_wh: tuple[int, int]) -> np.ndarray:
+    """A panorama file at the network size ``(W, H)``: planar RGB (3, H, W) uint8.
+
+    JPEGs decode in draft mode (at 1/2, 1/4 or 1/8 scale when that still covers the size) and are
+    resized with ``resize_planar``: the one way geoloc reads a panorama, for the dataset and for
+    query files alike. Errors are the decoder's (FileNotFoundError, OSError, ...): callers name them.
+    """
+    with Image.open(path) as image:
+        image.draft("RGB", size_wh)
+        image.load()
+        return resize_planar(image, size_wh)

@@ -29,6 +29,7 @@ from PIL import Image, UnidentifiedImageError  # noqa: E402
 
 from geoloc.data.atomic import atomic_write_text  # noqa: E402
 from geoloc.data.augmentation import ImageAugmentation, ImageTransform  # noqa: E402
+from geoloc.data.planar import decode_panorama  # noqa: E402
 from geoloc.errors import InputError  # noqa: E402
 from geoloc.evaluation.embeddings import EmbeddingFile  # noqa: E402
 from geoloc.evaluation.figures import save_figure  # noqa: E402
@@ -61,20 +62,14 @@ def check_query_images(paths: Sequence[Path]) -> None:
             raise InputError(f"{path}: not an image ({e})") from None
 
 
-def load_query_panorama(path: str | os.PathLike, size_hw: Sequence[int]) -> Image.Image:
-    """An RGB panorama of the network size (W x H = size_hw[1] x size_hw[0]), read as the dataset reads its own."""
-    h, w = int(size_hw[0]), int(size_hw[1])
+def load_query_panorama(path: str | os.PathLike, size_hw: Sequence[int]) -> np.ndarray:
+    """A query panorama at the network size, planar RGB (3, H, W) uint8, read as the dataset reads its own."""
     try:
-        with Image.open(path) as image:
-            image.draft("RGB", (w, h))  # as GeolocDataset.load_panorama: JPEGs decode at a reduced scale
-            image = image.convert("RGB")
+        return decode_panorama(path, (int(size_hw[1]), int(size_hw[0])))
     except FileNotFoundError:
         raise InputError(f"{path}: query panorama not found") from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as e:
         raise InputError(f"{path}: not an image ({e})") from None
-    if image.size != (w, h):
-        image = image.resize((w, h), Image.Resampling.BILINEAR)
-    return image
 
 
 def embed_queries(module: torch.nn.Module, paths: Sequence[Path], size_hw: Sequence[int],
@@ -185,15 +180,16 @@ def write_candidates_csv(path: str | os.PathLike, records: Sequence[dict]) -> Pa
     return Path(path)
 
 
-def candidates_figure(result: QueryLocalization, file: EmbeddingFile, xy: np.ndarray, panorama: Image.Image,
+def candidates_figure(result: QueryLocalization, file: EmbeddingFile, xy: np.ndarray, panorama: np.ndarray,
                       path: str | os.PathLike, title: str | None = None) -> Path:
-    """The query panorama above the area's map (xy (K, 2) metres east/north) with the candidates by rank."""
+    """The query panorama (planar (3, H, W) uint8) above the area's map (xy (K, 2) metres east/north),
+    with the candidates by rank."""
     xy = np.asarray(xy, np.float64)
     xy = xy - xy.mean(axis=0)
     fig = plt.figure(figsize=(7, 9))
     grid = fig.add_gridspec(2, 1, height_ratios=[1, 3.2], hspace=0.15)
     ax = fig.add_subplot(grid[0])
-    ax.imshow(panorama)
+    ax.imshow(np.asarray(panorama).transpose(1, 2, 0))
     ax.set_xticks([])
     ax.set_yticks([])
     ax.set_title(f"query {result.query.name}", fontsize=9)
