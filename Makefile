@@ -23,3 +23,9 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+
+# The paper's claim on this machine: the default city, SAFA-Pol (2-D) against pixel-to-point (2.5D),
+# outputs/demo/report.md. Extra settings go through DEMO, e.g. make demo DEMO=overwrite=true
+.PHONY: demo
+demo: $(STAMP)
+	$(PY) -m geoloc.apps.demo $(DEMO)

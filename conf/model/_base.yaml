@@ -23,9 +23,12 @@ panorama_backbone:
   # e.g. the Places365 resnet50_places365.pth.tar the paper used.
   pretrained: null
   branch: panorama
+  # Residual stages kept: 4 (the paper's cut, stride 32) or 3 (layer4 dropped, stride 16; scale=demo).
+  stages: 4
 tile_backbone:
   _target_: geoloc.models.backbones.ResNetBackbone
   arch: resnet18
   width: ${..width}
   pretrained: null
   branch: tile
+  stages: 4

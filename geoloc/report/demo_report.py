@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +32,7 @@ RECALL_HEADS = ("top-1", "top-5", "top-10", "top-1 %")
 ROUTE_STEPS = (5, 10, 20, 40)
 # Curves of the figures: top-k % up to this share of the area, recall@k up to this k.
 CURVE_MAX_PERCENT = 10.0
-CURVE_MAX_K = 50
+CURVE_MAX_K = 20
 
 
 @dataclass(frozen=True)
@@ -212,35 +213,62 @@ def area_curves(embedding_file: str | os.PathLike, retrieval_dim: int | None = 1
 
 def write_figures(out_dir: Path, runs: Mapping[str, Path], summary: Mapping[str, Mapping[str, Any]],
                   areas: Sequence[str], retrieval_dim: int | None = 128) -> dict[str, dict[str, Path]]:
-    """Per area: top-k % curves, recall@k curves and route accuracy by step of every model, as PNG.
+    """Per area and for the mean over the areas: top-k % curves, recall@k curves and route accuracy by step of
+    every model, as PNG in ``out_dir/figures``.
 
-    Returns ``{area: {"top_percent": path, "recall_at_k": path, "routes": path}}`` (a curve figure is left
-    out for an area whose embedding files are missing).
+    Returns ``{area or "mean": {"top_percent": path, "recall_at_k": path, "routes": path}}``; a curve figure is
+    left out where an embedding file is missing, the mean figures where an area lacks a model's curve.
     """
     from geoloc.evaluation.figures import recall_at_k_figure, route_accuracy_figure, top_percent_figure
 
     folder = out_dir / "figures"
-    written: dict[str, dict[str, Path]] = {}
+    label = {name: MODEL_LABELS.get(name, name) for name in runs}
+    curves: dict[str, dict[str, dict[str, np.ndarray]]] = {}
+    routes: dict[str, dict[str, list[float]]] = {}
     for area in areas:
-        label = {name: MODEL_LABELS.get(name, name) for name in runs}
-        curves = {name: area_curves(Path(runs[name]) / "embeddings" / f"{area}.npz", retrieval_dim)
-                  for name in runs if (Path(runs[name]) / "embeddings" / f"{area}.npz").is_file()}
+        curves[area] = {name: area_curves(Path(runs[name]) / "embeddings" / f"{area}.npz", retrieval_dim)
+                        for name in runs if (Path(runs[name]) / "embeddings" / f"{area}.npz").is_file()}
+        routes[area] = {name: summary[name]["areas"][area]["route_accuracy"] for name in runs
+                        if summary[name]["areas"][area].get("route_accuracy")}
+    mean_curves = {name: _mean_curves([curves[a][name] for a in areas]) for name in runs
+                   if all(name in curves[a] for a in areas)}
+    mean_routes = {name: _mean_curve(summary[name], areas) for name in runs if all(name in routes[a] for a in areas)}
+    panels = [("mean", "mean over the test areas", mean_curves, mean_routes,
+               {n: float(np.mean([summary[n]["areas"][a]["recall@1"] for a in areas])) for n in mean_curves})]
+    panels += [(area, area, curves[area], routes[area], {n: float(summary[n]["areas"][area]["recall@1"])
+                                                          for n in curves[area]}) for area in areas]
+    written: dict[str, dict[str, Path]] = {}
+    for key, title, area_curve, area_routes, top1 in panels:
         paths: dict[str, Path] = {}
-        if curves:
-            top1 = {label[n]: float(summary[n]["areas"][area]["recall@1"]) for n in curves}
+        if area_curve:
             paths["top_percent"] = top_percent_figure(
-                {label[n]: (c["percents"], c["top_percent"]) for n, c in curves.items()},
-                folder / f"top_percent_{area}.png", top1=top1, title=f"{area}: single-image retrieval")
+                {label[n]: (c["percents"], c["top_percent"]) for n, c in area_curve.items()},
+                folder / f"top_percent_{key}.png", top1={label[n]: v for n, v in top1.items()},
+                title=f"{title}: single-image retrieval")
             paths["recall_at_k"] = recall_at_k_figure(
-                {label[n]: (c["ks"], c["recall_at_k"]) for n, c in curves.items()},
-                folder / f"recall_at_k_{area}.png", title=f"{area}: recall@k")
-        routes = {label[n]: summary[n]["areas"][area]["route_accuracy"] for n in runs
-                  if summary[n]["areas"][area].get("route_accuracy")}
-        if routes:
-            paths["routes"] = route_accuracy_figure(routes, folder / f"routes_{area}.png",
-                                                    title=f"{area}: route localisation (50 % culling)")
-        written[area] = paths
+                {label[n]: (c["ks"], c["recall_at_k"]) for n, c in area_curve.items()},
+                folder / f"recall_at_k_{key}.png", title=f"{title}: recall@k")
+        if area_routes:
+            paths["routes"] = route_accuracy_figure({label[n]: r for n, r in area_routes.items()},
+                                                    folder / f"routes_{key}.png",
+                                                    title=f"{title}: route localisation (50 % culling)")
+        if paths:
+            written[key] = paths
     return written
+
+
+def _mean_curves(parts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """The mean of several areas' curves (each area's recall at the same k and the same percentages)."""
+    ks = min((p["ks"] for p in parts), key=len)
+    percents = parts[0]["percents"]
+    same_percents = all(len(p["percents"]) == len(percents) and np.allclose(p["percents"], percents) for p in parts)
+    if not same_percents:  # areas of different sizes: the percentages that every area has
+        percents = np.linspace(0.0, CURVE_MAX_PERCENT, 51)[1:]
+        tops = [np.interp(percents, p["percents"], p["top_percent"]) for p in parts]
+    else:
+        tops = [p["top_percent"] for p in parts]
+    return {"ks": ks, "recall_at_k": np.mean([p["recall_at_k"][: len(ks)] for p in parts], axis=0),
+            "percents": percents, "top_percent": np.mean(tops, axis=0)}
 
 
 # -- the report -----------------------------------------------------------------------------------
@@ -252,26 +280,31 @@ def _duration(seconds: float | None) -> str:
     return f"{int(minutes)} min {rest:04.1f} s" if minutes else f"{rest:.1f} s"
 
 
-def stages_table(stages: Sequence[Mapping[str, Any]]) -> str:
-    """Markdown: one row per stage (name, what it did, wall time)."""
+def stages_table(stages: Sequence[Mapping[str, Any]], total: float | None = None) -> str:
+    """Markdown: one row per stage (name, what it did, wall time), then the total (``total``, else their sum)."""
     lines = ["| stage | what | wall time |", "|---|---|---:|"]
     for stage in stages:
         lines.append(f"| {stage['name']} | {stage.get('note', '')} | {_duration(stage.get('seconds'))} |")
-    total = sum(float(s.get("seconds") or 0.0) for s in stages)
-    lines.append(f"| **total** | | **{_duration(total)}** |")
+    if total is None:
+        total = sum(float(s.get("seconds") or 0.0) for s in stages)
+    lines.append(f"| **total** | from the start of the demo to this report | **{_duration(total)}** |")
     return "\n".join(lines) + "\n"
 
 
 def write_demo_report(out_dir: str | os.PathLike, runs: Mapping[str, str | os.PathLike], *,
-                      stages: Sequence[Mapping[str, Any]] = (), settings: Mapping[str, Any] | None = None,
-                      goal: Goal = Goal(), retrieval_dim: int | None = 128) -> dict[str, Any]:
+                      stages: Sequence[Mapping[str, Any]] | None = None, elapsed: float | None = None,
+                      settings: Mapping[str, Any] | None = None, goal: Goal = Goal(),
+                      retrieval_dim: int | None = 128) -> dict[str, Any]:
     """Write ``summary.json``, ``report.md`` and ``figures/`` into ``out_dir`` from the models' run folders.
 
     runs: ``{"safa_pol": <run folder>, "pixel_to_point": <run folder>}`` (each holding metrics.json);
-    stages: ``[{"name", "note", "seconds"}]`` for the timing table; settings: what the report states
-    about the run (machine, precision, epochs, ...), shown as a list. Returns the comparison
-    (``comparison``) with the paths written added under ``files``.
+    stages: ``[{"name", "note", "seconds"}]`` of the stages before this one, for the timing table (a
+    ``report`` row with this function's own time is added); elapsed: seconds from the start of the demo
+    to this call (the table's total adds this function's time; default: the sum of the stages);
+    settings: what the report states about the run (machine, precision, epochs, ...), as a list.
+    Returns the comparison (``comparison``) with ``stages`` and the paths written (``files``).
     """
+    started = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     run_dirs = {name: Path(path) for name, path in runs.items()}
@@ -294,14 +327,19 @@ def write_demo_report(out_dir: str | os.PathLike, runs: Mapping[str, str | os.Pa
         lines += ["## Settings", ""]
         lines += [f"- {key}: {value}" for key, value in settings.items()]
         lines.append("")
-    if stages:
-        lines += ["## Stages", "", stages_table(stages)]
+    if stages is not None:
+        own = round(time.perf_counter() - started, 1)
+        stages = [*stages, {"name": "report", "note": "tables and figures", "seconds": own}]
+        total = None if elapsed is None else float(elapsed) + own
+        lines += ["## Stages", "", stages_table(stages, total)]
+        result["stages"] = stages
+        result["seconds"] = total if total is not None else sum(float(s.get("seconds") or 0) for s in stages)
     lines += ["## Figures", ""]
-    for area in result["areas"]:
+    for area in ["mean", *result["areas"]]:
         paths = figures.get(area, {})
         if not paths:
             continue
-        lines.append(f"### {area}")
+        lines.append(f"### {'Mean over the test areas' if area == 'mean' else area}")
         lines.append("")
         lines.append(" ".join(f"![{kind} {area}]({p.relative_to(out).as_posix()})" for kind, p in paths.items()))
         lines.append("")

@@ -1,0 +1,101 @@
+"""`make demo`'s orchestration end to end on a tiny city: prepare, both trainings, the report; reuse on a rerun."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from geoloc.apps.demo import choose_precision, default_dataset_dir
+from geoloc.report.demo_report import MODEL_LABELS, comparison, side_by_side_table, verdict
+
+REPO = Path(__file__).resolve().parents[2]
+
+# Three test areas of 30 locations with 12 routes of 12 steps, small panoramas, no contact sheets.
+TINY_CITY = ["world.extent_m=600", "world.test_locations=30", "world.val_locations=20", "world.train_locations=40",
+             "world.routes_per_area=12", "world.route_length=12", "views.width=128", "views.height=64",
+             "contact_sheet.enabled=false", "workers=1"]
+# The demo experiments, cut to a few batches: the orchestration is under test, not the learning.
+TINY_TRAINING = ["trainer.max_epochs=1", "+trainer.limit_train_batches=2", "+trainer.limit_val_batches=1",
+                 "data.batch_size=4", "data.eval_batch_size=30", "data.num_workers=0", "data.sampling.num_points=32",
+                 "callbacks.progress_bar=null", "callbacks.model_summary=null", "+trainer.enable_progress_bar=false"]
+
+
+def _listed(key: str, overrides: list[str]) -> str:
+    """A list of overrides as one Hydra override: ``key=['a=1','b=2']`` (quoted, since they hold '=')."""
+    return f"{key}=[" + ",".join(f"'{o}'" for o in overrides) + "]"
+
+
+def _demo(tmp_path: Path, *extra: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "geoloc.apps.demo", f"paths.output_root={tmp_path / 'outputs'}",
+           f"paths.data_root={tmp_path / 'datasets'}", _listed("prepare_overrides", TINY_CITY),
+           _listed("train_overrides", TINY_TRAINING), "precision=32-true", *extra]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
+    return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.slow
+def test_demo_end_to_end_then_reused(tmp_path):
+    done = _demo(tmp_path)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    out = tmp_path / "outputs" / "demo"
+    for stage in ("prepare: done in", "train safa_pol: done in", "train pixel_to_point: done in", "report: done in"):
+        assert stage in done.stdout, done.stdout
+
+    # summary.json: each model's metrics.json content under its model name
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary) == ["safa_pol", "pixel_to_point"]
+    for name in summary:
+        assert summary[name] == json.loads((out / name / "metrics.json").read_text())
+        assert set(summary[name]["areas"]) == {"test_grid", "test_irregular", "test_riverside"}
+        for metrics in summary[name]["areas"].values():
+            assert metrics["num_queries"] == 30 and len(metrics["route_accuracy"]) == 12
+
+    # report.md: the side-by-side table with the values of summary.json, the verdict, the figures
+    report = (out / "report.md").read_text()
+    result = comparison(summary)
+    assert side_by_side_table(result) in report and verdict(result) in report
+    grid = summary["pixel_to_point"]["areas"]["test_grid"]
+    row = next(line for line in report.splitlines()
+               if line.startswith(f"| test_grid | {MODEL_LABELS['pixel_to_point']} |"))
+    assert row.split(" | ")[2] == f"{grid['recall@1']:.1f}" and row.split(" | ")[7] == f"{grid['route_accuracy'][9]:.1f}"
+    for area in ("test_grid", "test_irregular", "test_riverside"):
+        for kind in ("top_percent", "recall_at_k", "routes"):
+            figure = out / "figures" / f"{kind}_{area}.png"
+            assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+            assert f"(figures/{kind}_{area}.png)" in report
+    stages = json.loads((out / "demo.json").read_text())["stages"]
+    assert [s["name"] for s in stages] == ["prepare", "train safa_pol", "train pixel_to_point", "report"]
+    assert (tmp_path / "datasets" / default_dataset_dir_name()).is_dir()
+
+    # a rerun with the same settings reuses both trainings and the city, and writes the same summary
+    again = _demo(tmp_path)
+    assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
+    assert again.stdout.count("reused the finished run of the same settings") == 2
+    assert json.loads((out / "summary.json").read_text()) == summary
+
+
+def default_dataset_dir_name() -> str:
+    """The folder name the demo gives the tiny city: the default name with the prepare overrides appended."""
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.create({"paths": {"data_root": "/x"}, "seed": 0, "prepare_overrides": TINY_CITY})
+    return default_dataset_dir(cfg).name
+
+
+def test_a_failed_training_is_reported_in_one_line(tmp_path):
+    dataset = tmp_path / "empty"
+    dataset.mkdir()
+    done = _demo(tmp_path, f"dataset_dir={dataset}")
+    assert done.returncode == 2
+    assert "geoloc-demo: error: geoloc-train (safa_pol) failed" in done.stderr
+    assert "Traceback" not in done.stderr.split("geoloc-demo: error:")[-1]
+
+
+def test_precision_choice():
+    assert choose_precision("32-true") == "32-true"
+    assert choose_precision("auto") in ("bf16-mixed", "32-true")
