@@ -62,7 +62,8 @@ def test_demo_end_to_end_then_reused(tmp_path):
     grid = summary["pixel_to_point"]["areas"]["test_grid"]
     row = next(line for line in report.splitlines()
                if line.startswith(f"| test_grid | {MODEL_LABELS['pixel_to_point']} |"))
-    assert row.split(" | ")[2] == f"{grid['recall@1']:.1f}" and row.split(" | ")[7] == f"{grid['route_accuracy'][9]:.1f}"
+    cells = row.split(" | ")
+    assert cells[2] == f"{grid['recall@1']:.1f}" and cells[7] == f"{grid['route_accuracy'][9]:.1f}"
     for area in ("test_grid", "test_irregular", "test_riverside"):
         for kind in ("top_percent", "recall_at_k", "routes"):
             figure = out / "figures" / f"{kind}_{area}.png"
