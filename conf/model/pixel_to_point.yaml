@@ -12,4 +12,6 @@ fusion: pixel_to_point
 upsample: true
 semantic_labels: false
 # Ground extent of the tile in metres: the projection maps [-extent/2, extent/2 - 1] onto the map.
-tile_extent_m: 152
+# null: the dataset's (geoloc-train fills it from data.tile_extent_m or the manifest; 152 for the published
+# data); a value that differs from the dataset's is refused.
+tile_extent_m: null

@@ -159,15 +159,21 @@ def area_names(root: Path) -> list[str]:
     return [n for n in names if not n.endswith(("_xy", "_set"))]
 
 
-def build_datamodule(cfg: DictConfig, areas: Sequence[str] | None = None) -> Any:
+def build_datamodule(cfg: DictConfig, areas: Sequence[str] | None = None, model_extent: float | None = None) -> Any:
     """The data module of ``cfg.data`` (after ``apply_checkpoint_data``); ``areas`` replaces its test areas.
 
-    Every test area must exist in the dataset (InputError naming the unknown one and the known ones).
+    Every test area must exist in the dataset (InputError naming the unknown one and the known ones);
+    ``model_extent``, the ground extent a point-projecting model was trained with, must be the tiles' own.
     """
     if areas is not None:
         with open_dict(cfg):
             cfg.data.test_areas = list(areas)
     datamodule = hydra.utils.instantiate(cfg.data)
+    if model_extent is not None and float(model_extent) != datamodule.tile_extent_m:
+        raise InputError(f"the checkpoint's model projects points onto tiles of {float(model_extent):g} m, but the "
+                         f"tiles of {datamodule.root} cover {datamodule.tile_extent_m:g} m (data.tile_extent_m, else "
+                         "manifest.json maps.tile_extent_m): prepare the dataset with "
+                         f"maps.tile_extent_m={float(model_extent):g}")
     known = area_names(datamodule.root)
     if not datamodule.test_areas:
         raise InputError(f"{datamodule.root}: no test areas in manifest.json; name them: data.test_areas=[...] "
@@ -312,7 +318,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     apply_checkpoint_data(cfg, loaded)
     if cfg.extras.get("print_config"):
         log.info("config:\n%s", OmegaConf.to_yaml(cfg, resolve=True))
-    datamodule = build_datamodule(cfg)
+    datamodule = build_datamodule(cfg, model_extent=getattr(loaded.module.model, "tile_extent_m", None))
     device = select_device(cfg.get("device"))
     loggers = instantiate_group(cfg.get("logger"), "logger")
 

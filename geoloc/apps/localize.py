@@ -73,7 +73,8 @@ def localize(cfg: DictConfig) -> list[dict]:
     check_query_images(paths)
     loaded = eval_app.load_model(cfg.get("ckpt_path"))
     eval_app.apply_checkpoint_data(cfg, loaded)
-    datamodule = eval_app.build_datamodule(cfg, areas=[str(cfg.area)] if cfg.get("area") else None)
+    datamodule = eval_app.build_datamodule(cfg, areas=[str(cfg.area)] if cfg.get("area") else None,
+                                          model_extent=getattr(loaded.module.model, "tile_extent_m", None))
     area = datamodule.test_areas[0]
     if not cfg.get("area"):
         log.info("no area given: ranking the locations of %s (the dataset's first test area)", area)

@@ -129,6 +129,25 @@ def _model_modalities(cfg: DictConfig, uses_points: bool) -> None:
         cfg.data.modalities = modalities
 
 
+def _tie_tile_extent(cfg: DictConfig) -> None:
+    """The point-to-pixel and pixel-to-point projections must cover the ground the dataset's tiles and crops
+    cover: ``model.tile_extent_m`` null takes the dataset's extent, a different value is refused."""
+    from geoloc.data.datamodule import dataset_tile_extent
+    from geoloc.models.geoloc_model import POINT_FUSIONS
+
+    if cfg.model.get("fusion") not in POINT_FUSIONS or "tile_extent_m" not in cfg.model:
+        return
+    data = dataset_tile_extent(str(cfg.data.root), cfg.data.get("tile_extent_m"))
+    model = cfg.model.get("tile_extent_m")
+    if model is None:
+        with open_dict(cfg):
+            cfg.model.tile_extent_m = data
+    elif float(model) != data:
+        raise InputError(f"model.tile_extent_m={float(model):g} but the tiles of {cfg.data.root} cover {data:g} m "
+                         "(data.tile_extent_m, else manifest.json maps.tile_extent_m); set model.tile_extent_m=null "
+                         "to follow the data")
+
+
 def _best_checkpoint(trainer: Any) -> tuple[str | None, float | None]:
     from lightning.pytorch.callbacks import ModelCheckpoint
 
@@ -165,6 +184,7 @@ def run(cfg: DictConfig) -> tuple[dict[str, Any], Any]:
 
         rank_zero_info(OmegaConf.to_yaml(cfg, resolve=True))
 
+    _tie_tile_extent(cfg)
     L.seed_everything(int(cfg.seed), workers=True)
     module = GeolocLightningModule(model=_plain(cfg.model), optimizer=_plain(cfg.optimizer),
                                    scheduler=_plain(cfg.get("scheduler")), loss=_plain(cfg.get("loss")),

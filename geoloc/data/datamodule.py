@@ -44,6 +44,20 @@ from geoloc.errors import InputError
 log = logging.getLogger(__name__)
 
 DEFAULT_TILE_EXTENT_M = 152.0
+
+
+def dataset_tile_extent(root: str | Path, configured: float | None = None) -> float:
+    """The ground extent (m) of a dataset's tiles: ``configured`` (data.tile_extent_m) when set, else what
+    ``manifest.json`` says the tiles were rendered with (config.maps.tile_extent_m), else 152 (the published)."""
+    if configured is not None:
+        return float(configured)
+    path = Path(root) / "manifest.json"
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
+    except (OSError, json.JSONDecodeError):
+        manifest = {}  # the data module reports a broken manifest with its own message
+    extent = ((manifest.get("config") or {}).get("maps") or {}).get("tile_extent_m")
+    return float(extent) if extent is not None else DEFAULT_TILE_EXTENT_M
 _SPLIT_NAMES = {"train": "train", "val": "val", "validation": "val", "test": "test"}
 
 

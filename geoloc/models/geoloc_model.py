@@ -149,12 +149,15 @@ class GeolocModel(nn.Module):
 
         # Point branch and fusion.
         self.point: PointEncoder | None = None
+        self.tile_extent_m: float | None = None  # set by the fusions that project points onto the tile
         self.fusion: nn.Module | None = None
         self.upsample: nn.Module | None = None
         if fusion is None:
             return
         self.point = point_encoder(semantic_labels=self.semantic_labels, per_point=fusion in POINT_FUSIONS)
         extent = float(tile_extent_m) if tile_extent_m is not None else TILE_EXTENT_M
+        if fusion in POINT_FUSIONS:
+            self.tile_extent_m = extent  # the projection's ground extent: the data's tiles must cover the same
         width = tile_backbone.out_channels
         if fusion in GLOBAL_FUSIONS:
             tile_dim = self.tile.aggregator.output_dim(width)
