@@ -52,7 +52,8 @@ from geoloc.evaluation.distances import l2_matrix, l2_pairs, rows, transposed
 DEFAULT_CULLING = 50.0
 DEFAULT_MIN_CANDIDATES = 100
 DEFAULT_OVERLAP = 5
-# An unculled search holds every walk of t nodes; beyond this many it would exhaust memory.
+# An unculled search holds every walk of t nodes; beyond this many it would exhaust memory. Checked on the
+# next step's candidates (the out-degrees of the current walks' last nodes) before they are allocated.
 MAX_UNCULLED_PATHS = 20_000_000
 
 
@@ -241,9 +242,10 @@ class _PathTree:
 
     def level(self, step: int) -> tuple[np.ndarray, np.ndarray]:
         while len(self.last) <= step:
-            if len(self.last[-1]) > MAX_UNCULLED_PATHS:
+            upcoming = int(self.graph.degree[self.last[-1]].sum())
+            if upcoming > MAX_UNCULLED_PATHS:
                 raise InputError(
-                    f"the street graph has {len(self.last[-1])} walks of {len(self.last)} nodes: too many to search "
+                    f"the street graph has up to {upcoming} walks of {len(self.last) + 1} nodes: too many to search "
                     "without culling; use culling=50"
                 )
             owner, self._deepest = _children(self._deepest, np.arange(len(self.last[-1])), self.graph)

@@ -234,3 +234,17 @@ def test_bad_input_is_named():
         route_localization(maps, maps[:, :2], ptr, idx, routes)
     with pytest.raises(InputError, match="node ids"):
         route_localization(maps, maps, ptr, idx, np.array([[0, 1, 3]]))
+
+
+def test_an_unculled_search_too_large_for_memory_is_refused_before_it_grows(monkeypatch):
+    # 4 x 4 one-way grid: 16 one-node walks, 24 two-node walks (its 24 links), 34 three-node walks (a link
+    # a -> b continues along each link out of b; a grid that only goes right and down never revisits)
+    ptr, idx = chain_grid(4, 4)
+    maps = np.eye(16)
+    routes = np.array([[0, 1, 2], [4, 5, 6]])
+    monkeypatch.setattr(route_localization_module, "MAX_UNCULLED_PATHS", 33)
+    with pytest.raises(InputError, match=r"up to 34 walks of 3 nodes: too many to search without culling"):
+        route_localization(maps, maps, ptr, idx, routes, culling=None)
+    monkeypatch.setattr(route_localization_module, "MAX_UNCULLED_PATHS", 34)
+    result = route_localization(maps, maps, ptr, idx, routes, culling=None)
+    assert result.success.all() and result.num_candidates[:, 2].tolist() == [34, 34]
