@@ -259,13 +259,15 @@ class TrainingJob:
 def run_trainings(jobs: Sequence[TrainingJob], parallel: bool, cwd: Path, progress: Progress,
                   epochs: int | None = None, poll_s: float = 2.0) -> None:
     """Run the jobs (all at once, one thread each share of the cores, or one after the other), printing a line
-    per finished epoch; every job's stage goes into ``progress.stages``."""
+    per finished epoch; every job's stage goes into ``progress.stages``, in the order of ``jobs`` whichever
+    finished first."""
     cpus = os.cpu_count() or 1
     pending = [j for j in jobs if j.mode != "reuse"]
+    stages: dict[str, dict[str, Any]] = {}  # by model; added to progress.stages in the models' order
     for job in jobs:
         if job.mode == "reuse":
             progress.say(f"train {job.name}: {job.note}")
-            progress.stages.append({"name": f"train {job.name}", "note": job.note, "seconds": 0.0})
+            stages[job.name] = {"name": f"train {job.name}", "note": job.note, "seconds": 0.0}
     groups = [pending] if parallel else [[j] for j in pending]
     of = f"/{epochs}" if epochs else ""
     for group in groups:
@@ -289,13 +291,14 @@ def run_trainings(jobs: Sequence[TrainingJob], parallel: bool, cwd: Path, progre
                         job.finish()
                         progress.say(f"train {job.name}: done in {clock(job.seconds)} (trained, tested on the test "
                                      "areas)")
-                        progress.stages.append({"name": f"train {job.name}", "note": job.note + (
+                        stages[job.name] = {"name": f"train {job.name}", "note": job.note + (
                             " (in parallel with " + ", ".join(o.name for o in group if o is not job) + ")"
-                            if len(group) > 1 else ""), "seconds": job.seconds})
+                            if len(group) > 1 else ""), "seconds": job.seconds}
         except BaseException:
             for job in group:
                 job.stop()
             raise
+    progress.stages.extend(stages[job.name] for job in jobs)
 
 
 def load_average() -> str:

@@ -100,3 +100,36 @@ def test_a_failed_training_is_reported_in_one_line(tmp_path):
 def test_precision_choice():
     assert choose_precision("32-true") == "32-true"
     assert choose_precision("auto") in ("bf16-mixed", "32-true")
+
+
+class _StubJob:
+    """A stand-in TrainingJob whose process ends after ``polls`` polls."""
+
+    def __init__(self, name: str, polls: int, run_dir: Path) -> None:
+        self.name, self.polls, self.run_dir = name, polls, run_dir
+        self.mode, self.note, self.reported, self.seconds = "fresh", "trained and tested", 0, None
+        self.console = run_dir / "console.log"
+
+    def start(self, cwd, threads) -> None:
+        self.threads = threads
+
+    def poll(self):
+        self.polls -= 1
+        return 0 if self.polls <= 0 else None
+
+    def finish(self) -> None:
+        self.seconds = 1.0
+
+    def stop(self) -> None:
+        pass
+
+
+def test_stages_follow_the_models_order_whichever_training_ends_first(tmp_path):
+    from geoloc.apps.demo import Progress, run_trainings
+
+    slow, fast = _StubJob("safa_pol", 3, tmp_path), _StubJob("pixel_to_point", 1, tmp_path)
+    progress = Progress()
+    run_trainings([slow, fast], parallel=True, cwd=tmp_path, progress=progress, poll_s=0.0)
+    assert [s["name"] for s in progress.stages] == ["train safa_pol", "train pixel_to_point"]
+    assert "in parallel with safa_pol" in progress.stages[1]["note"]
+    assert slow.threads == fast.threads == max(1, (os.cpu_count() or 1) // 2)
