@@ -25,6 +25,8 @@ panorama_backbone:
   branch: panorama
   # Residual stages kept: 4 (the paper's cut, stride 32) or 3 (layer4 dropped, stride 16; scale=demo).
   stages: 4
+  # NHWC convolutions (faster; the same numbers up to rounding); false: PyTorch's default NCHW.
+  channels_last: true
 tile_backbone:
   _target_: geoloc.models.backbones.ResNetBackbone
   arch: resnet18
@@ -32,3 +34,4 @@ tile_backbone:
   pretrained: null
   branch: tile
   stages: 4
+  channels_last: true

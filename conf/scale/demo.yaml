@@ -4,7 +4,7 @@
 # there). Shared by the 2-D baseline and the 2.5D model wherever they share a branch, so the comparison is
 # fair: ResNet18 truncated after layer3 (stages=3, stride 16) on both image branches at width 64, a 48 x 96
 # panorama (3 x 6 positions), a 64 tile (4 x 4), 512-D embeddings (SAFA's 64 x 8), batch 32 (in-batch
-# negatives), 128 points, 6 epochs, AdamW at lr 2e-3 (one pass a step; the paper's ASAM takes two).
+# negatives), 128 points, 7 epochs, AdamW at lr 2e-3 (one pass a step; the paper's ASAM takes two).
 # The settings were chosen by the runs listed in docs/performance.md ("make demo").
 # Point-encoder sizes of the 2.5D model are in scale/model/demo_pixel_to_point.yaml.
 model:
@@ -25,7 +25,7 @@ data:
   sampling:
     num_points: 128
 trainer:
-  max_epochs: 6
+  max_epochs: 7
   precision: bf16-mixed
 optimizer:
   lr: 2.0e-3

@@ -184,12 +184,14 @@ def epochs_done(run_dir: Path) -> list[float]:
 
 
 class TrainingJob:
-    """One model's geoloc-train run of the demo: reused when finished with the same settings, resumed from its
-    last checkpoint when interrupted, else trained from scratch; output in ``<run_dir>/console.log``."""
+    """One model's geoloc-train run of the demo: reused when finished with the same settings (the same arguments,
+    dataset and composed training config), resumed from its last checkpoint when interrupted, else trained from
+    scratch; output in ``<run_dir>/console.log``."""
 
     def __init__(self, name: str, args: list[str], dataset: Path, run_dir: Path, overwrite: bool) -> None:
         self.name, self.args, self.run_dir = name, args, run_dir
-        self.key = {"args": args, "dataset_digest": (_read_json(dataset / "manifest.json") or {}).get("config_digest")}
+        self.key = {"args": args, "dataset_digest": (_read_json(dataset / "manifest.json") or {}).get("config_digest"),
+                    "config_digest": training_config_digest(args)}
         self.record = run_dir / STAGE_FILE
         self.console = run_dir / "console.log"
         previous = _read_json(self.record)
@@ -308,6 +310,30 @@ def load_average() -> str:
         return "unknown"
 
 
+def training_config_digest(args: Sequence[str]) -> str | None:
+    """SHA-256 of the training config that ``geoloc-train <args>`` composes (config files included), so that a
+    changed experiment or scale file is not mistaken for the finished run; None if it does not compose."""
+    import hashlib
+
+    overrides = [a for a in args if not a.startswith(("hydra.", "++hydra."))]
+    try:
+        composed = _compose("train", overrides)
+    except Exception as e:  # geoloc-train itself will report the config error
+        log.info("cannot compose the training config (%s): the run is not reused", str(e).splitlines()[0])
+        return None
+    return hashlib.sha256(OmegaConf.to_yaml(composed).encode("utf-8")).hexdigest()
+
+
+def _compose(config_name: str, overrides: Sequence[str]) -> DictConfig:
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    if GlobalHydra.instance().is_initialized():
+        return compose(config_name, overrides=list(overrides))
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name, overrides=list(overrides))
+
+
 def training_size(experiment: str, overrides: Sequence[str]) -> tuple[Any, Any]:
     """(trainer.max_epochs, data.batch_size) of an experiment with the demo's overrides; ("?", "?") if unknown."""
     try:
@@ -317,17 +343,8 @@ def training_size(experiment: str, overrides: Sequence[str]) -> tuple[Any, Any]:
 
 
 def _compose_training_size(experiment: str, overrides: Sequence[str]) -> tuple[Any, Any]:
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    def read() -> Any:
-        composed = compose("train", overrides=[f"experiment={experiment}", *overrides])
-        return OmegaConf.select(composed, "trainer.max_epochs"), OmegaConf.select(composed, "data.batch_size")
-
-    if GlobalHydra.instance().is_initialized():
-        return read()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return read()
+    composed = _compose("train", [f"experiment={experiment}", *overrides])
+    return OmegaConf.select(composed, "trainer.max_epochs"), OmegaConf.select(composed, "data.batch_size")
 
 
 def settings_lines(cfg: DictConfig, precision: str, dataset: Path, load_before: str, load_after: str,

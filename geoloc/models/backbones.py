@@ -50,12 +50,13 @@ class ResNetBackbone(nn.Module):
 
     ``branch`` names the branch in messages (and in the one log line about random weights);
     ``pretrained`` is null (random), ``imagenet`` (torchvision's weights) or a checkpoint path;
-    ``stages`` is 4 (the published cut) or 3 (layer4 dropped; see the module docstring).
+    ``stages`` is 4 (the published cut) or 3 (layer4 dropped; see the module docstring); ``channels_last``
+    runs the convolutions on NHWC tensors (faster on CPUs and GPUs alike; the same numbers up to rounding).
     """
 
     def __init__(
         self, arch: str = "resnet50", width: int = 512, pretrained: str | None = None, branch: str = "image",
-        stages: int = 4,
+        stages: int = 4, channels_last: bool = True,
     ) -> None:
         super().__init__()
         if arch not in ARCHS:
@@ -96,12 +97,19 @@ class ResNetBackbone(nn.Module):
             if isinstance(module, nn.Conv2d):
                 nn.init.kaiming_normal_(module.weight, mode="fan_out", nonlinearity="relu")
         load_pretrained(self, pretrained, arch=arch, branch=branch)
+        # NHWC inside the backbone: oneDNN's convolutions and pooling (and cuDNN's under autocast) are faster
+        # on it; the feature map leaves as an ordinary contiguous (B, C, h, w) tensor.
+        self.channels_last = bool(channels_last)
+        if self.channels_last:
+            self.to(memory_format=torch.channels_last)
 
     def output_size(self, size: Sequence[int]) -> tuple[int, int]:
         """(H, W) of the input -> (h, w) of the feature map."""
         return feature_size(int(size[0]), self.stages), feature_size(int(size[1]), self.stages)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
         x = self.maxpool(self.relu(self.bn1(self.conv1(x))))
         x = self.layer4(self.layer3(self.layer2(self.layer1(x))))
-        return self.layer5(x)
+        return self.layer5(x).contiguous()

@@ -133,3 +133,14 @@ def test_stages_follow_the_models_order_whichever_training_ends_first(tmp_path):
     assert [s["name"] for s in progress.stages] == ["train safa_pol", "train pixel_to_point"]
     assert "in parallel with safa_pol" in progress.stages[1]["note"]
     assert slow.threads == fast.threads == max(1, (os.cpu_count() or 1) // 2)
+
+
+def test_a_changed_training_config_is_not_reused():
+    from geoloc.apps.demo import training_config_digest
+
+    base = ["experiment=demo/safa_pol", "dataset_dir='/data/x'"]
+    digest = training_config_digest(base)
+    assert digest is not None and digest == training_config_digest([*base, "hydra.run.dir='/elsewhere'"])
+    assert training_config_digest([*base, "trainer.max_epochs=3"]) != digest  # what an edited scale file does
+    assert training_config_digest(["experiment=demo/pixel_to_point", "dataset_dir='/data/x'"]) != digest
+    assert training_config_digest(["experiment=no/such/file"]) is None

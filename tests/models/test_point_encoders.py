@@ -88,3 +88,11 @@ def test_edge_conv_equals_convolving_the_edge_features():
     expected = torch.nn.functional.leaky_relu(conv.bn(conv.conv(edge)), 0.2).amax(dim=-1)
     with torch.no_grad():
         assert torch.allclose(conv(x), expected, atol=1e-5)
+    # in training, BN normalises by the statistics of the same B x N x k edges whatever their layout
+    conv.train()
+    reference = torch.nn.BatchNorm2d(7).train()
+    reference.load_state_dict(conv.bn.state_dict())
+    with torch.no_grad():
+        expected = torch.nn.functional.leaky_relu(reference(conv.conv(edge)), 0.2).amax(dim=-1)
+        assert torch.allclose(conv(x), expected, atol=1e-5)
+        assert torch.allclose(conv.bn.running_mean, reference.running_mean, atol=1e-6)

@@ -65,3 +65,22 @@ def test_models_build_and_embed_on_truncated_backbones(cfg_factory, model):
         r = net.embed_map(tile, points, None, points * 70) if net.uses_points else net.embed_map(tile)
     assert q.shape == r.shape == (2, 64)
     assert torch.allclose(q.norm(dim=1), torch.ones(2)) and torch.allclose(r.norm(dim=1), torch.ones(2))
+
+
+@pytest.mark.parametrize("arch,stages", [("resnet18", 3), ("resnet50", 4)])
+def test_channels_last_gives_the_same_feature_map(arch, stages):
+    # In float64: the same arithmetic in another order then agrees to ~1e-12. (In float32 a random-weight
+    # resnet50 amplifies the rounding of either layout alone by orders of magnitude, in both layouts.)
+    torch.manual_seed(0)
+    nchw = ResNetBackbone(arch, 16, stages=stages, channels_last=False).double().train()
+    nhwc = ResNetBackbone(arch, 16, stages=stages, channels_last=True).double().train()
+    nhwc.load_state_dict(nchw.state_dict())
+    assert nhwc.conv1.weight.is_contiguous(memory_format=torch.channels_last)
+    x = torch.randn(2, 3, 64, 128, dtype=torch.float64)
+    a, b = nchw(x), nhwc(x)
+    assert b.is_contiguous() and a.shape == b.shape
+    torch.testing.assert_close(b, a, rtol=1e-9, atol=1e-9)
+    b.square().sum().backward()
+    a.square().sum().backward()
+    torch.testing.assert_close(nhwc.conv1.weight.grad, nchw.conv1.weight.grad, rtol=1e-8, atol=1e-8)
+    torch.testing.assert_close(nhwc.bn1.running_mean, nchw.bn1.running_mean, rtol=1e-9, atol=1e-12)

@@ -38,10 +38,12 @@ class EdgeConv(nn.Module):
         w_neighbour, w_centre = weight[:, :channels], weight[:, channels:]
         neighbour = torch.einsum("oc,bcn->bon", w_neighbour, x)  # (B, C', N)
         centre = torch.einsum("oc,bcn->bon", w_centre - w_neighbour, x)
-        # (B, C', N, k) laid out contiguously, so that BN and the max over k run on contiguous memory
-        gathered = torch.gather(neighbour, 2, idx.reshape(batch, 1, n * k).expand(-1, neighbour.shape[1], -1))
-        edge = gathered.view(batch, -1, n, k) + centre.unsqueeze(-1)
-        return F.leaky_relu(self.bn(edge), 0.2).amax(dim=-1)
+        # Laid out (B, C', k, N): the N points innermost, so the centre's broadcast over the k neighbours, BN and
+        # the max over k run as whole rows of N (with k innermost, k = 4 to 20 elements, they ran 2-3x slower).
+        at = idx.transpose(1, 2).reshape(batch, 1, k * n)
+        gathered = torch.gather(neighbour, 2, at.expand(-1, neighbour.shape[1], -1))
+        edge = gathered.view(batch, -1, k, n) + centre.unsqueeze(2)
+        return F.leaky_relu(self.bn(edge), 0.2).amax(dim=2)
 
 
 class DGCNN(PointEncoder):
