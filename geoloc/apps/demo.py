@@ -19,6 +19,7 @@ import json
 import logging
 import os
 import platform
+import signal
 import subprocess
 import sys
 import time
@@ -382,8 +383,22 @@ def epoch_line(run_dir: Path, epochs: Any) -> str:
     return text
 
 
+def _exit_on_sigterm() -> None:
+    """SIGTERM (``kill``, a batch system's time limit) unwinds like Ctrl-C, so the trainings started by the demo
+    are stopped with it instead of running on as orphans."""
+
+    def stop(signum, frame):  # noqa: ARG001 - the signal handler's signature
+        raise SystemExit(128 + signum)
+
+    import threading
+
+    if threading.current_thread() is threading.main_thread():  # signal handlers live in the main thread only
+        signal.signal(signal.SIGTERM, stop)
+
+
 def demo(cfg: DictConfig) -> dict[str, Any]:
     """Run the stages (module docstring); returns the report's comparison."""
+    _exit_on_sigterm()
     from geoloc.report.demo_report import Goal, verdict, write_demo_report
 
     out_dir = Path(str(cfg.paths.output_dir))

@@ -144,3 +144,18 @@ def test_a_changed_training_config_is_not_reused():
     assert training_config_digest([*base, "trainer.max_epochs=3"]) != digest  # what an edited scale file does
     assert training_config_digest(["experiment=demo/pixel_to_point", "dataset_dir='/data/x'"]) != digest
     assert training_config_digest(["experiment=no/such/file"]) is None
+
+
+def test_sigterm_unwinds_so_the_trainings_are_stopped():
+    import signal
+
+    from geoloc.apps.demo import _exit_on_sigterm
+
+    before = signal.getsignal(signal.SIGTERM)
+    try:
+        _exit_on_sigterm()
+        with pytest.raises(SystemExit) as stopped:
+            os.kill(os.getpid(), signal.SIGTERM)
+        assert stopped.value.code == 128 + signal.SIGTERM
+    finally:
+        signal.signal(signal.SIGTERM, before)
