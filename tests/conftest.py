@@ -39,6 +39,18 @@ def compose_config(
     return cfg
 
 
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """One intra-op thread in every test: on a shared 2-core machine torch's thread pool spins, and tiny ops ran
+    up to 25x slower with two threads per process."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture
 def cfg_factory(tmp_path: Path) -> Callable[..., DictConfig]:
     """``cfg_factory("train", ["model=es"])`` -> a composed config writing under ``tmp_path``."""

@@ -11,17 +11,6 @@ from tests.conftest import compose_config
 from tests.evaluation.eval_runs import SECOND_CITY, TINY_MODEL
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One intra-op thread: on the shared 2-core machine two spinning threads per process are far slower."""
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 @pytest.fixture(scope="session")
 def trained(prepared_dataset, tmp_path_factory) -> Path:
     """The run folder of geoloc-train (tiny model, 1 epoch of 2 batches) on ``prepared_dataset``.

@@ -24,15 +24,6 @@ SMALL_POINTS = [
 ]
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """One intra-op thread: on a shared 2-core machine torch's thread pool spins and runs tiny ops ~25x slower."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 @pytest.fixture
 def small_batch() -> dict[str, torch.Tensor]:
     """Two samples at the SMALL sizes with 128 points (metric xyz within the tile)."""

@@ -18,14 +18,3 @@ def tiny_generated(tmp_path_factory) -> Path:
     where = tmp_path_factory.mktemp("generated")
     cfg = compose_config("prepare", [*TINY_WORLD, f"dataset_dir={where / 'tiny'}"], output_dir=where)
     return prepare_dataset(cfg).path.parent
-
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One intra-op thread: on the shared 2-core machine two spinning threads per process are far slower."""
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
