@@ -179,12 +179,12 @@ def run(cfg: DictConfig) -> tuple[dict[str, Any], Any]:
     dataset_dir = ensure_dataset(cfg)
     with open_dict(cfg):
         cfg.data.root = str(dataset_dir)
+    _tie_tile_extent(cfg)
     if cfg.extras.get("print_config"):
         from lightning.pytorch.utilities import rank_zero_info
 
         rank_zero_info(OmegaConf.to_yaml(cfg, resolve=True))
 
-    _tie_tile_extent(cfg)
     L.seed_everything(int(cfg.seed), workers=True)
     module = GeolocLightningModule(model=_plain(cfg.model), optimizer=_plain(cfg.optimizer),
                                    scheduler=_plain(cfg.get("scheduler")), loss=_plain(cfg.get("loss")),

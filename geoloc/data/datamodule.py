@@ -56,7 +56,12 @@ def dataset_tile_extent(root: str | Path, configured: float | None = None) -> fl
         manifest = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
     except (OSError, json.JSONDecodeError):
         manifest = {}  # the data module reports a broken manifest with its own message
-    extent = ((manifest.get("config") or {}).get("maps") or {}).get("tile_extent_m")
+    return _manifest_extent(manifest)
+
+
+def _manifest_extent(manifest: dict | None) -> float:
+    """config.maps.tile_extent_m of a dataset manifest, else 152."""
+    extent = (((manifest or {}).get("config") or {}).get("maps") or {}).get("tile_extent_m")
     return float(extent) if extent is not None else DEFAULT_TILE_EXTENT_M
 _SPLIT_NAMES = {"train": "train", "val": "val", "validation": "val", "test": "test"}
 
@@ -137,7 +142,7 @@ class GeolocDataModule(L.LightningDataModule):
         self.persistent_workers = bool(persistent_workers) and self.num_workers > 0
         self.drop_last = bool(drop_last)
         if tile_extent_m is None:
-            tile_extent_m = self._manifest_tile_extent(manifest)
+            tile_extent_m = _manifest_extent(manifest)
         categories = dict(categories or {})
         if set(categories) - {"keep"}:
             raise InputError(f"data.categories: unknown key(s) {sorted(set(categories) - {'keep'})}; known: keep")
@@ -176,10 +181,6 @@ class GeolocDataModule(L.LightningDataModule):
         if manifest is None:
             return []
         return [str(a["name"]) for a in manifest.get("areas", []) if _SPLIT_NAMES.get(str(a.get("split"))) == split]
-
-    def _manifest_tile_extent(self, manifest: dict | None) -> float:
-        extent = ((manifest or {}).get("config") or {}).get("maps", {}).get("tile_extent_m")
-        return float(extent) if extent is not None else DEFAULT_TILE_EXTENT_M
 
     @property
     def tile_extent_m(self) -> float:
