@@ -180,8 +180,9 @@ def verdict(result: Mapping[str, Any]) -> str:
     else:
         parts.append(f"the 2.5D model's route top-1 accuracy at step {step} is {route:.1f} %, "
                      f"{goal['route_accuracy'] - route:.1f} points short of the goal of {goal['route_accuracy']:g} %")
-    met = goal["top1_met"] and goal["route_met"]
-    second = f"Goal {'met' if met else 'not met'}: " + "; ".join(parts) + "."
+    met = [goal["top1_met"], bool(goal["route_met"])]
+    state = "met" if all(met) else "partly met" if any(met) else "not met"
+    second = f"Goal {state}: " + "; ".join(parts) + "."
     return first + " " + second
 
 

@@ -159,3 +159,22 @@ def test_sigterm_unwinds_so_the_trainings_are_stopped():
         assert stopped.value.code == 128 + signal.SIGTERM
     finally:
         signal.signal(signal.SIGTERM, before)
+
+
+@pytest.mark.parametrize("top1,route,words", [
+    (30.0, 95.0, "Goal met: the top-1 margin of at least 5 points is met (+20.0); the 2.5D model's route top-1 "
+                 "accuracy at step 10 is 95.0 % (goal >= 90 %, met)."),
+    (30.0, 76.4, "Goal partly met: the top-1 margin of at least 5 points is met (+20.0); the 2.5D model's route "
+                 "top-1 accuracy at step 10 is 76.4 %, 13.6 points short of the goal of 90 %."),
+    (12.0, 50.0, "Goal not met: the top-1 margin of 5 points is missed by 3.0 points (+2.0); the 2.5D model's "
+                 "route top-1 accuracy at step 10 is 50.0 %, 40.0 points short of the goal of 90 %."),
+])
+def test_verdict_says_what_was_met(top1, route, words):
+    def metrics(recall, at10):
+        return {"recall@1": recall, "recall@5": recall, "recall@10": recall, "recall@1%": recall,
+                "route_accuracy": [at10] * 40, "num_queries": 500}
+
+    summary = {"safa_pol": {"areas": {"a": metrics(10.0, 40.0)}},
+               "pixel_to_point": {"areas": {"a": metrics(top1, route)}}}
+    text = verdict(comparison(summary))
+    assert text.startswith("**Yes: 2.5D beat 2-D.**") and text.endswith(words)
