@@ -1,5 +1,6 @@
 # geoloc-routes: route localisation and a retrieval summary on one embedding file (.npz).
-#   geoloc-routes embeddings=<file.npz> culling=50|100 [pca_dim=16] [routes=<routes.npz>]
+#   geoloc-routes embeddings=<file.npz> culling=50|100 [method=paper|hmm] [pca_dim=16] [routes=<routes.npz>]
+#   geoloc-routes embeddings=<file.npz> figure=true [figure_route=0] [figure_steps=10]
 defaults:
   - paths: default
   - hydra: default
@@ -57,4 +58,9 @@ search:
   train_size: null
   seed: 0
 figures: true
+# Draw both searches (paper, hmm) along one route step by step into route_figure/ (PNG per step, route.gif,
+# steps.json): figure_route is the route's index among the routes searched, figure_steps how many steps (null: all).
+figure: false
+figure_route: 0
+figure_steps: null
 progress: true

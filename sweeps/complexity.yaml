@@ -2,7 +2,9 @@
 # Regenerates Table "model_efficiency" (Union Square = test_grid: Top-1 recall, inference time per query, peak memory
 # and model size of ES, SAFA-Pol and the four fusions).
 #
-#   geoloc-train -m sweep=complexity scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=complexity scale=laptop ckpt_path=last hydra/launcher=joblib hydra.launcher.n_jobs=2
+#       # one 2-core machine: ~10 core-minutes a row, a core a job, resumable (all sweeps: benchmarks/run_sweeps.sh)
+#   geoloc-train -m sweep=complexity scale=cpu      # larger CPU sizes (ResNet18 to layer4, 5 epochs: hours a row)
 #   geoloc-train -m sweep=complexity scale=paper    # the paper's sizes, DDP over the GPUs present
 #   geoloc-report outputs/train/multirun/complexity
 #

@@ -6,7 +6,7 @@
 #   geoloc-report outputs/eval/multirun/<checkpoint>/embedding_dim
 # <checkpoint>: the checkpoint's run folder and a hash (geoloc-eval prints the folder). The scale is the
 # checkpoint's, e.g. the paper's model of the fusion sweep at either scale:
-#   ckpt_path='outputs/train/multirun/fusion/5_pixel_to_point_upsampled,scale=cpu/checkpoints/best.ckpt'
+#   ckpt_path='outputs/train/multirun/fusion/5_pixel_to_point_upsampled,scale=laptop,seed=0/checkpoints/best.ckpt'
 #
 # Jobs side by side: hydra/launcher=joblib hydra.launcher.n_jobs=<n>; on SLURM: hydra/launcher=slurm
 # hydra.launcher.gpus_per_node=1. dataset_dir: default the checkpoint's training dataset.

@@ -3,7 +3,9 @@
 # "localization" (b) (route top-1 accuracy by step per test area, step 10 in the legend): the single-modal ES against
 # pixel-to-point* fusion with PointNet and DGCNN.
 #
-#   geoloc-train -m sweep=single_vs_multi scale=cpu      # this machine (small backbones, short schedule)
+#   geoloc-train -m sweep=single_vs_multi scale=laptop ckpt_path=last hydra/launcher=joblib hydra.launcher.n_jobs=2
+#       # one 2-core machine: ~10 core-minutes a row, a core a job, resumable (all sweeps: benchmarks/run_sweeps.sh)
+#   geoloc-train -m sweep=single_vs_multi scale=cpu      # larger CPU sizes (ResNet18 to layer4, 5 epochs: hours a row)
 #   geoloc-train -m sweep=single_vs_multi scale=paper    # the paper's sizes, DDP over the GPUs present
 #   geoloc-report outputs/train/multirun/single_vs_multi
 #

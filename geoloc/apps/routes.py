@@ -2,10 +2,13 @@
 
     geoloc-routes embeddings=<file.npz> culling=50|100 [method=paper|hmm] [pca_dim=16] [routes=<routes.npz>]
     geoloc-routes embeddings=<file.npz> calibrate=true     # fit hmm.temperature, no labels read
+    geoloc-routes embeddings=<file.npz> figure=true [figure_route=0] [figure_steps=10]   # the search, drawn
 
 Prints the route accuracy per step and writes into the run folder: ``metrics.json``
 (``route_accuracy`` per step in %, ``recall@1``, ``recall@5``, ``recall@10``, ``recall@1%`` in %,
 ``num_queries``, and the settings), ``metrics.md``, ``route_accuracy.png`` and ``top_percent.png``.
+With ``figure=true``, ``route_figure/``: both searches (paper and hmm) along route ``figure_route`` drawn
+step by step (``step01.png``.., ``route.gif``, ``steps.json``; ``geoloc.evaluation.route_figure``).
 """
 
 from __future__ import annotations
@@ -14,13 +17,11 @@ import json
 import logging
 from pathlib import Path
 
-import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from geoloc.apps.runtime import task_wrapper
+from geoloc.apps.runtime import app_main, task_wrapper
 from geoloc.errors import InputError
-from geoloc.naming import CONF_DIR
 
 log = logging.getLogger(__name__)
 
@@ -87,6 +88,8 @@ def routes(cfg: DictConfig) -> float:
     if "published_agreement" in metrics:
         a = metrics["published_agreement"]
         log.info("agrees with the file's %s on %d of %d route steps", a["ranking"], a["equal_steps"], a["steps"])
+    if cfg.figure:
+        metrics["route_figure"] = _draw_route(cfg, file, test_routes, method, out)
     atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     name = file.area or Path(cfg.embeddings).stem
     atomic_write_text(out / "metrics.md", metrics_markdown(metrics, title=f"geoloc-routes: {name}"))
@@ -104,6 +107,20 @@ def routes(cfg: DictConfig) -> float:
         )
     log.info("wrote %s", out / "metrics.json")
     return float(accuracy[min(10, len(accuracy)) - 1])
+
+
+def _draw_route(cfg: DictConfig, file, test_routes, method, out: Path) -> str:
+    """Frames and a GIF of both searches along route ``figure_route`` (route_figure/ in the run folder)."""
+    from geoloc.evaluation.area_metrics import reduced
+    from geoloc.evaluation.route_figure import route_search_figure
+
+    reduced_file, _ = reduced(file, cfg.pca_dim)
+    where = out / "route_figure"
+    drawn = route_search_figure(reduced_file, where, route_index=cfg.figure_route, routes=test_routes,
+                                steps=cfg.figure_steps, culling=cfg.culling, method=method,
+                                min_candidates=cfg.min_candidates, overlap=cfg.overlap)
+    log.info("route %s step by step: %s", cfg.figure_route, where / drawn["gif"])
+    return str((where / drawn["gif"]).relative_to(out))
 
 
 def _calibrate(cfg: DictConfig, file, test_routes, method) -> float:
@@ -125,7 +142,7 @@ def _calibrate(cfg: DictConfig, file, test_routes, method) -> float:
     return fit.temperature
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="routes", version_base="1.3")
+@app_main("routes", "geoloc-routes")
 def main(cfg: DictConfig) -> float:
     return routes(cfg)
 

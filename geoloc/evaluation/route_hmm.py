@@ -141,7 +141,11 @@ class Emission:
 
     def block(self, query_ids: np.ndarray) -> np.ndarray:
         """(R, K) log p(q | n) of the queries ``query_ids`` (R,) at every node."""
-        out = l2_matrix(self.map_t, self.queries[query_ids])
+        return self.vectors(self.queries[query_ids])
+
+    def vectors(self, queries: np.ndarray) -> np.ndarray:
+        """(R, K) log p(q | n) of query embeddings (R, D) at every node (normalised over the area's queries)."""
+        out = l2_matrix(self.map_t, queries)
         out *= -1.0 / self.temperature
         out -= self.log_norm
         return out
@@ -228,18 +232,32 @@ def hmm_route_localization(
 
 
 def filter_route(map_embeddings: np.ndarray, query_embeddings: np.ndarray, neighbor_ptr: np.ndarray,
-                 neighbor_idx: np.ndarray, route: np.ndarray, *, temperature: float = DEFAULT_TEMPERATURE,
-                 window: int | None = None, culling: float | None = None, min_candidates: int = 100,
-                 overlap: int = 5, scale: float | None = None):
-    """The filter along one route (T,), step by step (for pictures): yields the candidate windows' walks (n, w)
-    and their probabilities (n,) after each step, as ``hmm_route_localization`` holds them."""
+                 neighbor_idx: np.ndarray, route: np.ndarray | None = None, *, sequence: np.ndarray | None = None,
+                 temperature: float = DEFAULT_TEMPERATURE, window: int | None = None, culling: float | None = None,
+                 min_candidates: int = 100, overlap: int = 5, scale: float | None = None):
+    """The filter along one route, step by step (for pictures): yields the candidate windows' walks (n, w)
+    and their probabilities (n,) after each step, as ``hmm_route_localization`` holds them.
+
+    The route's queries are ``query_embeddings[route]`` for a route (T,) of node ids, or ``sequence`` (T, D):
+    query embeddings of panoramas taken along an unknown route (the area's ``query_embeddings`` still give
+    the emission's normalisers and scale).
+    """
+    if (route is None) == (sequence is None):
+        raise InputError("filter_route: give either a route (T,) of node ids or a query sequence (T, D)")
+    routes = None if route is None else np.asarray(route)[None, :]
     culling, emission, chain, routes = _prepare(map_embeddings, query_embeddings, neighbor_ptr, neighbor_idx,
-                                                np.asarray(route)[None, :], temperature, window, culling,
-                                                min_candidates, overlap, scale)
+                                                routes, temperature, window, culling, min_candidates, overlap, scale)
+    if sequence is not None:
+        sequence = rows(sequence)
+        if sequence.ndim != 2 or sequence.shape[1] != emission.maps.shape[1] or not np.isfinite(sequence).all():
+            raise InputError(f"the query sequence must be a finite (T, {emission.maps.shape[1]}) array, "
+                             f"got {sequence.shape}")
+        routes = np.zeros((1, len(sequence)), dtype=np.int64)  # no truth: only the evidence is kept in ``out``
     out = _Outcome(routes, overlap, len(emission.maps))
     alpha = None
     for step in range(routes.shape[1]):
-        alpha = _dense_step(chain, emission, routes, step, alpha, out)
+        log_e = None if sequence is None else emission.vectors(sequence[step : step + 1])
+        alpha = _dense_step(chain, emission, routes, step, alpha, out, log_e)
         if culling is not None:
             counts = np.count_nonzero(alpha, axis=1)
             _cull_dense(alpha, counts, keep_count(counts, culling, min_candidates))
@@ -257,7 +275,7 @@ def _prepare(map_embeddings, query_embeddings, neighbor_ptr, neighbor_idx, route
         raise InputError(f"map_embeddings {maps.shape} and query_embeddings {queries.shape} must be finite (K, D) "
                          "arrays of the same shape")
     graph = check_graph(neighbor_ptr, neighbor_idx, len(maps))
-    routes = check_routes(routes, graph)
+    routes = None if routes is None else check_routes(routes, graph)
     return culling, Emission(maps, queries, temperature, scale), WindowChain(graph, window), routes
 
 
@@ -287,9 +305,13 @@ class _Outcome:
         self.success[routes, step] = alive & (guess == truth).all(axis=1)
 
 
-def _dense_step(chain: WindowChain, emission: Emission, routes, step: int, alpha, out: _Outcome) -> np.ndarray:
-    """alpha (R, S_step) after ``step``: the transition, the emission, renormalised (evidence added to ``out``)."""
-    log_e = np.take(emission.block(routes[:, step]), chain.last[chain.level(step)], axis=1)
+def _dense_step(chain: WindowChain, emission: Emission, routes, step: int, alpha, out: _Outcome,
+                block: np.ndarray | None = None) -> np.ndarray:
+    """alpha (R, S_step) after ``step``: the transition, the emission, renormalised (evidence added to ``out``).
+
+    block: (R, K) log emissions of the step's queries (None: those of ``routes[:, step]``)."""
+    block = emission.block(routes[:, step]) if block is None else block
+    log_e = np.take(block, chain.last[chain.level(step)], axis=1)
     shift = log_e.max(axis=1)
     new = np.exp(log_e - shift[:, None])
     if step > 0:

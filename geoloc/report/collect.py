@@ -45,6 +45,7 @@ class Job:
     error: str | None = None
     swept: list[str] = field(default_factory=list)  # the sweep's varied keys: an ad-hoc sweep's row names
     config_name: str = "train"  # the app's root config (hydra.job.config_name), to compose a job that never ran
+    runs: list[Job] = field(default_factory=list)  # a row merged over seeds (geoloc/report/seeds.py): its seeds' jobs
 
     @property
     def status(self) -> str:
@@ -146,6 +147,11 @@ def _composed(experiment: str, config_name: str) -> DictConfig | None:
             return compose(config_name, overrides=overrides)
     except MissingConfigException:
         return None
+
+
+def composed_experiment(experiment: str, config_name: str = "train") -> DictConfig | None:
+    """The config a run of ``experiment`` composes with the app's defaults (scale=paper for geoloc-train)."""
+    return _composed(experiment, config_name)
 
 
 def _experiment_key(experiment: str, key: str, config_name: str = "train") -> Any:

@@ -7,7 +7,8 @@ Kinds (a sweep file's ``report.figures``):
 - ``top_percent``: per area, top-k % recall curves of every variant (the paper's Fig. single_localization,
   agg_opt), top-1 in the legend with the paper's value beside ours;
 - ``routes``: per area, route top-1 accuracy by step (Fig. localization (b), (c)), step 10 in the legend;
-- ``culling``: per area, route accuracy with culling (solid) and without (dashed), one colour per model.
+- ``culling``: per area, route accuracy with culling (solid) and without (dashed), one colour per model and
+  route search (the paper's, the HMM's).
 Curves come from each job's metrics.json (geoloc-eval writes top-k % curves there) or, for a training
 job, from its exported ``embeddings/<area>.npz`` through ``geoloc.evaluation`` (PCA to the job's
 retrieval size fitted on the area's maps, exact ranks). The curve plots themselves are
@@ -30,6 +31,7 @@ from matplotlib.figure import Figure
 from geoloc.evaluation.metric_curves import culling_figure, route_accuracy_figure, save_figure, top_percent_figure
 from geoloc.report.collect import Job
 from geoloc.report.paper_numbers import AREA_CODE, paper_value
+from geoloc.report.seeds import seed_spread
 from geoloc.report.tables import (
     COMPLEXITY_COLUMNS,
     area_heading,
@@ -46,13 +48,15 @@ CURVE_POINTS = 50
 
 
 def _bars(ax: Any, groups: Sequence[str], labels: Sequence[str], ours: np.ndarray, paper: np.ndarray,
-          ylabel: str) -> None:
-    """Grouped bars: ours (G, V) by group and variant; paper (G, V) as diamonds, NaN where absent."""
+          ylabel: str, errors: np.ndarray | None = None) -> None:
+    """Grouped bars: ours (G, V) by group and variant (``errors`` (G, V): the seeds' spread, NaN: none); paper
+    (G, V) as diamonds, NaN where absent."""
     width = 0.8 / max(1, len(labels))
     x = np.arange(len(groups))
     for v, label in enumerate(labels):
         pos = x - 0.4 + width * (v + 0.5)
-        ax.bar(pos, np.nan_to_num(ours[:, v]), width, label=label)
+        spread = None if errors is None or np.all(np.isnan(errors[:, v])) else np.nan_to_num(errors[:, v])
+        ax.bar(pos, np.nan_to_num(ours[:, v]), width, label=label, yerr=spread, capsize=2 if spread is not None else 0)
         ax.scatter(pos, paper[:, v], marker="D", color="black", s=14, zorder=3)
     ax.set_xticks(x, groups)
     ax.set_ylabel(ylabel)
@@ -67,9 +71,11 @@ def bars_figure(sweep_key: str | None, jobs: Sequence[Job], metric: str, path: s
     ours = np.array([[metric_value(j, a, metric) if j.status == "ok" else None for j in jobs] for a in areas],
                     dtype=float)
     paper = np.array([[_paper(sweep_key, metric, j.row, AREA_CODE.get(a, "")) for j in jobs] for a in areas])
-    fig = Figure(figsize=(max(5.0, 1.2 * len(areas) * max(1, len(jobs)) / 2), 4))
+    errors = np.array([[_spread(j, a, metric) for j in jobs] for a in areas], dtype=float)
+    fig = Figure(figsize=(max(6.5, 1.2 * len(areas) * max(1, len(jobs)) / 2), 4))
     ax = fig.subplots()
-    _bars(ax, [area_heading(a) for a in areas], labels, ours, paper, metric_name(metric))
+    _bars(ax, [area_heading(a).replace(" (", "\n(") for a in areas], labels, ours, paper, metric_name(metric),
+          errors)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), title="black diamond: paper")
     if title:
         ax.set_title(title)
@@ -119,6 +125,12 @@ def grid_figure(sweep_key: str | None, jobs: Sequence[Job], metric: str, area: s
     if title:
         ax.set_title(title)
     return save_figure(fig, path)
+
+
+def _spread(job: Job, area: str, metric: str) -> float:
+    """The spread over a seed-merged row's seeds (NaN for one run)."""
+    value = seed_spread(job, lambda run: metric_value(run, area, metric)) if job.runs else None
+    return np.nan if value is None else value
 
 
 def _paper(sweep_key: str | None, metric: str, row: str, column: str) -> float:
@@ -223,9 +235,22 @@ def model_label(job: Job) -> str:
     return str((job.metrics or {}).get("config_name") or "model")
 
 
+ROUTE_METHODS = {"paper": "paper's search", "hmm": "HMM"}
+
+
+def route_method(job: Job) -> str:
+    """The job's headline route search as the legend names it: ``paper's search`` or ``HMM`` (issue 19)."""
+    entry = next((job.area(a) for a in job.areas), None) or {}
+    method = str(entry.get("route_method") or job.select("evaluation.route.method", "paper"))
+    return ROUTE_METHODS.get(method, method)
+
+
 def culling_figures(jobs: Sequence[Job], folder: str | os.PathLike, step: int = 10,
                     title: str | None = None) -> list[Path]:
-    """One PNG per area: route accuracy with culling (solid) and without (dashed), one colour per model."""
+    """One PNG per area: route accuracy with culling (solid) and without (dashed), one colour per model and search.
+
+    A colour is a (model, route search) pair, so the paper's search and the HMM on one checkpoint are told apart.
+    """
     out = []
     for area in ordered_areas([j for j in jobs if j.status == "ok"]):
         with_culling, without = {}, {}
@@ -233,7 +258,7 @@ def culling_figures(jobs: Sequence[Job], folder: str | os.PathLike, step: int = 
             accuracy = (job.area(area) or {}).get("route_accuracy") if job.status == "ok" else None
             if not accuracy:
                 continue
-            (with_culling if culled(job) else without)[model_label(job)] = accuracy
+            (with_culling if culled(job) else without)[f"{model_label(job)}, {route_method(job)}"] = accuracy
         if with_culling or without:
             heading = f"{title}: {area_heading(area)}" if title else area_heading(area)
             out.append(culling_figure(with_culling, without, Path(folder) / f"culling_{area}.png",

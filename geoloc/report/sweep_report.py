@@ -2,7 +2,8 @@
 
 A sweep run twice with different settings (``scale=cpu``, then ``scale=paper``) into the same folder
 gets a section and a subfolder per setting, so numbers of different settings never share a table.
-Jobs that failed or never started are listed with their folder and last error line.
+Jobs that failed or never started are listed with their folder and last error line. A row run with several
+seeds (``seed=0,1,2``) is one row of mean +- spread (geoloc/report/seeds.py).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from geoloc.files import atomic_write_text
 from geoloc.naming import path_safe
 from geoloc.report.collect import Job, Sweep
 from geoloc.report.paper_numbers import DERIVATIONS, PAPER
+from geoloc.report.seeds import merge_seeds
 from geoloc.report.sweep_figures import sweep_figures
 from geoloc.report.tables import Table, sweep_tables
 
@@ -31,8 +33,9 @@ def _problems(jobs: list[Job]) -> list[str]:
 
 def _section(sweep: Sweep, jobs: list[Job], folder: Path, prefix: str) -> tuple[list[str], list[Table], list[Path]]:
     key = sweep.spec.get("paper") or sweep.name
-    tables = sweep_tables(key, jobs, sweep.spec)
-    figures = sweep_figures(key, jobs, sweep.spec, folder)
+    rows = merge_seeds(jobs)  # a row run with several seeds: one row, mean +- spread
+    tables = sweep_tables(key, rows, sweep.spec)
+    figures = sweep_figures(key, rows, sweep.spec, folder)
     lines: list[str] = []
     for table in tables:
         csv_path = table.write_csv(folder)

@@ -9,7 +9,10 @@ Layouts (a sweep file's ``report.table``):
   points), one table per area, the paper's values beside ours at its area;
 - ``complexity``: rows = variants, columns = top-1 at the paper's area, time per query, peak memory and
   model size (``complexity.json`` or metrics.json's ``complexity``), the paper's beside each.
-A job that failed or never ran keeps its row, with its status in the cells.
+A job that failed or never ran keeps its row, with its status in the cells. A row merged over seeds shows
+mean +- spread. ``report.gains: [[better, worse], ...]`` adds a table of differences between rows (the
+heights sweep: real - flat, flat - 2-D, and the share of the whole gain the first carries); ``report.note``
+is printed under the first table.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from geoloc.report.paper_numbers import (
     has_paper_values,
     paper_value,
 )
+from geoloc.report.seeds import finished_runs, paired_difference, seed_spread
 
 DEFAULT_AREAS = ("test_riverside", "test_irregular", "test_grid")
 METRIC_NAMES = {"recall@1": "Top-1 recall (%)", "recall@5": "Top-5 recall (%)", "recall@10": "Top-10 recall (%)",
@@ -113,10 +117,26 @@ class Table:
         return path
 
 
-def _ours(value: float | None, job: Job, digits: int = 2) -> str:
+def _ours(value: float | None, job: Job, digits: int = 2, std: float | None = None) -> str:
     if job.status != "ok":
         return job.status
-    return "-" if value is None else f"{value:.{digits}f}"
+    if value is None:
+        return "-"
+    return f"{value:.{digits}f}" if std is None else f"{value:.{digits}f} ± {std:.{digits}f}"
+
+
+def seeded(jobs: Sequence[Job]) -> int:
+    """The most finished seeds of any row (1 when no row was run with several seeds)."""
+    return max([len(finished_runs(j)) for j in jobs if j.runs] or [1])
+
+
+def _seed_note(jobs: Sequence[Job]) -> str:
+    n = seeded(jobs)
+    return f"Ours: mean ± standard deviation over up to {n} seeds (ddof 1)." if n > 1 else ""
+
+
+def _std(job: Job, area: str, metric: str) -> float | None:
+    return seed_spread(job, lambda run: metric_value(run, area, metric)) if job.runs else None
 
 
 def _paper_cell(sweep_key: str | None, metric: str, row: str, column: str) -> tuple[str, Any, str]:
@@ -172,13 +192,14 @@ def areas_table(sweep_key: str | None, jobs: Sequence[Job], metric: str, title: 
     areas = ordered_areas([j for j in jobs if j.status == "ok"])
     with_paper = has_paper_values(sweep_key, metric)
     params = "params" in extra_columns
+    with_std = seeded(jobs) > 1
     header, csv_header = ["Variant"], ["variant", "status"]
     if params:
         header += ["Params", "Params (paper)"]
         csv_header += ["params", "params_paper"]
     for area in areas:
         header.append(area_heading(area))
-        csv_header.append(area)
+        csv_header += [area, f"{area}_std"] if with_std else [area]
         if with_paper and area in AREA_CODE:
             header.append("paper")
             csv_header.append(f"{area}_paper")
@@ -193,9 +214,11 @@ def areas_table(sweep_key: str | None, jobs: Sequence[Job], metric: str, title: 
             csv_row += ["" if count is None else count, value]
             row_sources |= {source} - {""}
         for area in areas:
-            value = metric_value(job, area, metric)
-            row.append(_ours(value, job))
+            value, std = metric_value(job, area, metric), _std(job, area, metric)
+            row.append(_ours(value, job, std=std))
             csv_row.append("" if value is None else round(value, 6))
+            if with_std:
+                csv_row.append("" if std is None else round(std, 6))
             if with_paper and area in AREA_CODE:
                 cell, paper, source = _paper_cell(sweep_key, metric, job.row, AREA_CODE[area])
                 row.append(cell)
@@ -205,8 +228,8 @@ def areas_table(sweep_key: str | None, jobs: Sequence[Job], metric: str, title: 
         sources |= row_sources
         rows.append(row)
         csv_rows.append(csv_row)
-    notes = [f"{metric_name(metric)}. " + _area_note(areas), *_source_notes(sources)]
-    return Table(slug or _slug(metric), title, header, rows, csv_header, csv_rows, [n for n in notes if n])
+    notes = [f"{metric_name(metric)}. " + _area_note(areas), _seed_note(jobs), *_source_notes(sources)]
+    return Table(slug or metric_slug(metric), title, header, rows, csv_header, csv_rows, [n for n in notes if n])
 
 
 def grid_table(sweep_key: str | None, jobs: Sequence[Job], metric: str, area: str, paper_area: str | None,
@@ -229,7 +252,7 @@ def grid_table(sweep_key: str | None, jobs: Sequence[Job], metric: str, area: st
         for column in columns:
             job = by_cell.get((name, column))
             value = metric_value(job, area, metric) if job is not None else None
-            row.append(_ours(value, job) if job is not None else "-")
+            row.append(_ours(value, job, std=_std(job, area, metric)) if job is not None else "-")
             csv_row.append("" if value is None else round(value, 6))
             if with_paper:
                 cell, paper, source = _paper_cell(sweep_key, metric, name, column)
@@ -238,9 +261,10 @@ def grid_table(sweep_key: str | None, jobs: Sequence[Job], metric: str, area: st
                 sources |= {source} - {""}
         rows.append(row)
         csv_rows.append(csv_row)
-    notes = [f"{metric_name(metric)} at {area_heading(area)}; columns: {', '.join(columns)}.",
+    notes = [f"{metric_name(metric)} at {area_heading(area)}; columns: {', '.join(columns)}.", _seed_note(jobs),
              *_source_notes(sources)]
-    return Table(f"{_slug(metric)}_{area}", f"{title}: {area_heading(area)}", header, rows, csv_header, csv_rows,
+    notes = [n for n in notes if n]
+    return Table(f"{metric_slug(metric)}_{area}", f"{title}: {area_heading(area)}", header, rows, csv_header, csv_rows,
                  notes)
 
 
@@ -265,7 +289,8 @@ def complexity_table(sweep_key: str | None, jobs: Sequence[Job], metric: str, ar
     for job in jobs:
         value = metric_value(job, area, metric)
         cell, paper, source = _paper_cell(sweep_key, metric, job.row, code)
-        row, csv_row = [job.row, _ours(value, job), cell], [job.row, job.status, "" if value is None else value, paper]
+        row = [job.row, _ours(value, job, std=_std(job, area, metric)), cell]
+        csv_row = [job.row, job.status, "" if value is None else value, paper]
         sources |= {source} - {""}
         for _, key, keys in columns:
             ours = complexity_value(job, keys)
@@ -280,11 +305,12 @@ def complexity_table(sweep_key: str | None, jobs: Sequence[Job], metric: str, ar
     measured = f"measured on {', '.join(sorted(devices))}" if devices else "no complexity measured"
     notes = [f"Time: median ms per query; memory: peak MiB of a forward (per query); size: MiB of the model's "
              f"tensors on the device (the paper's measure); batch 1, {measured}. The paper: an RTX 3090.",
-             *_source_notes(sources)]
-    return Table(f"{_slug(metric)}_complexity", title, header, rows, csv_header, csv_rows, notes)
+             _seed_note(jobs), *_source_notes(sources)]
+    notes = [n for n in notes if n]
+    return Table(f"{metric_slug(metric)}_complexity", title, header, rows, csv_header, csv_rows, notes)
 
 
-def _slug(metric: str) -> str:
+def metric_slug(metric: str) -> str:
     return metric.replace("@", "_at_").replace("%", "pct")
 
 
@@ -306,4 +332,51 @@ def sweep_tables(sweep_key: str | None, jobs: Sequence[Job], spec: dict[str, Any
     if step and metric != f"route@{step}":
         route_metric = f"route@{int(step)}"
         builders.append(lambda: areas_table(sweep_key, jobs, route_metric, f"Route top-1 accuracy at step {step} (%)"))
-    return [build() for build in builders]
+    if spec.get("gains"):
+        builders.append(lambda: gains_table(jobs, [tuple(pair) for pair in spec["gains"]], metric))
+    tables = [build() for build in builders]
+    if spec.get("note"):
+        tables[0].notes.insert(0, str(spec["note"]))
+    return tables
+
+
+def gains_table(jobs: Sequence[Job], pairs: Sequence[tuple[str, str]], metric: str) -> Table:
+    """Rows = differences ``better - worse`` between rows (``paper_row`` names), in points, per area and their mean;
+    with three pairs or more a last row gives the first gain as a share (%) of the last (what part of it it carries).
+
+    Each difference is paired seed by seed where the rows share seeds (``geoloc.report.seeds``), +- its spread.
+    """
+    by_row = {j.row: j for j in jobs}
+    areas = ordered_areas([j for j in jobs if j.status == "ok"])
+    header = ["Gain (points)", *(area_heading(a) for a in areas), "mean over areas"]
+    csv_header = ["gain", *areas, *(f"{a}_std" for a in areas), "mean"]
+    rows, csv_rows, gains = [], [], []
+    for better, worse in pairs:
+        a, b = by_row.get(better), by_row.get(worse)
+        cells, values, stds = [], [], []
+        for area in areas:
+            diff = None
+            if a is not None and b is not None and a.status == "ok" and b.status == "ok":
+                diff = paired_difference(a, b, lambda run, area=area: metric_value(run, area, metric))
+            values.append(None if diff is None else diff[0])
+            stds.append(None if diff is None else diff[1])
+            cells.append("-" if diff is None else (f"{diff[0]:+.2f}" if diff[1] is None
+                                                   else f"{diff[0]:+.2f} ± {diff[1]:.2f}"))
+        known = [v for v in values if v is not None]
+        mean = sum(known) / len(known) if known and len(known) == len(values) else None
+        gains.append((values, mean))
+        rows.append([f"{better} − {worse}", *cells, "-" if mean is None else f"{mean:+.2f}"])
+        csv_rows.append([f"{better} - {worse}", *("" if v is None else round(v, 6) for v in values),
+                         *("" if s is None else round(s, 6) for s in stds), "" if mean is None else round(mean, 6)])
+    if len(pairs) >= 3:
+        (first, first_mean), (last, last_mean) = gains[0], gains[-1]
+        shares = [None if f is None or w is None or w == 0 else 100.0 * f / w for f, w in zip(first, last, strict=True)]
+        total = None if first_mean is None or not last_mean else 100.0 * first_mean / last_mean
+        label = f"share of ({pairs[-1][0]} − {pairs[-1][1]}) carried by ({pairs[0][0]} − {pairs[0][1]}), %"
+        rows.append([label, *("-" if s is None else f"{s:.0f}" for s in shares),
+                     "-" if total is None else f"{total:.0f}"])
+        csv_rows.append(["share_pct", *("" if s is None else round(s, 3) for s in shares), *([""] * len(areas)),
+                         "" if total is None else round(total, 3)])
+    notes = [f"Differences of {metric_name(metric)}, in points; ± the spread over seeds (paired) where there are "
+             "seeds. A share is undefined where the whole gain is zero."]
+    return Table(f"gains_{metric_slug(metric)}", "Gains between rows", header, rows, csv_header, csv_rows, notes)

@@ -138,3 +138,34 @@ def test_routes_app_runs_the_hmm_search_and_calibrates_it(cfg_factory, tmp_path)
     assert fit["temperature"] == pytest.approx(temperature, abs=1e-4)
     best = max(fit["tried"], key=lambda t: t[1])  # the value returned is the most probable one tried
     assert best[0] == pytest.approx(temperature, rel=0.05)
+
+
+def test_routes_app_draws_both_searches_along_a_route(cfg_factory, tmp_path, capsys):
+    from PIL import Image
+
+    from geoloc.evaluation.embeddings import read_embeddings
+    from geoloc.evaluation.route_hmm import hmm_route_localization
+    from geoloc.evaluation.route_localization import route_localization
+
+    file = grid_file(tmp_path / "grid.npz")
+    cfg = cfg_factory("routes", [f"embeddings={file}", "method=hmm", "figure=true", "figure_route=3",
+                                 "figure_steps=3", "progress=false", "figures=false"])
+    routes(cfg)
+    run = tmp_path / "run"
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["route_figure"] == "route_figure/route.gif"
+    assert sorted(p.name for p in (run / "route_figure").glob("step*.png")) == ["step01.png", "step02.png",
+                                                                               "step03.png"]
+    with Image.open(run / metrics["route_figure"]) as gif:
+        assert gif.n_frames == 3
+    drawn = {p["kind"]: p for p in json.loads((run / "route_figure" / "steps.json").read_text())["panels"]}
+    f = read_embeddings(file)
+    arrays = (f.map_embeddings, f.query_embeddings, f.neighbor_ptr, f.neighbor_idx, f.test_routes)
+    assert drawn["paper"]["best_node"] == route_localization(*arrays, culling=50.0).best_node[3, :3].tolist()
+    hmm = hmm_route_localization(*arrays, temperature=0.11, culling=50.0)
+    assert drawn["hmm"]["best_node"] == hmm.best_node[3, :3].tolist()
+    assert drawn["hmm"]["localised"] == hmm.success[3, :3].tolist()
+    with pytest.raises(SystemExit) as stop:
+        routes(cfg_factory("routes", [f"embeddings={file}", "figure=true", "figure_route=30", "progress=false"]))
+    assert stop.value.code == 2
+    assert "figure_route must be a route index in [0, 30), got 30" in capsys.readouterr().err

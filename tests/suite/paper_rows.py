@@ -26,6 +26,7 @@ MODELS = {
     **{f"points/points_{n}": P2P_STAR for n in (256, 512, 1024, 2048)},
     **{f"categories/{c}": P2P_STAR for c in ("buildings", "buildings_roads", "buildings_roads_water", "all")},
     "semantic_label/without": P2P_STAR, "semantic_label/with": P2P_STAR,
+    "heights/real": P2P_STAR, "heights/flat": P2P_STAR, "heights/safa_pol": ("safa_pol", None, None),
 }
 # Further deltas of rows, as config keys -> values (None: the key must be null).
 DELTAS = {
@@ -45,4 +46,7 @@ DELTAS = {
     **{f"embedding_dim/dim_{d}": {"evaluation.retrieval_dim": d} for d in (16, 32, 64, 128)},
     "embedding_dim/dim_4096": {"evaluation.retrieval_dim": None},
     "culling/culling_50": {"evaluation.culling": 50.0}, "culling/no_culling": {"evaluation.culling": None},
+    "culling/hmm_culling_50": {"evaluation.route.method": "hmm", "evaluation.route.hmm.culling": 50.0},
+    "culling/hmm_no_culling": {"evaluation.route.method": "hmm", "evaluation.route.hmm.culling": None},
+    "heights/real": {"data.point_heights": True}, "heights/flat": {"data.point_heights": "flat"},
 }

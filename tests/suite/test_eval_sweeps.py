@@ -53,7 +53,8 @@ def test_embedding_dim_sweep_evaluates_one_checkpoint_at_each_size(checkpoint, p
 
 def test_culling_sweep_searches_routes_with_and_without_culling(checkpoint, prepared_dataset, tmp_path):
     folder, areas = run_eval_sweep("culling", checkpoint, prepared_dataset, tmp_path / "outputs")
-    assert [a["culling"] for a in areas] == [50.0, None]
+    assert [a["culling"] for a in areas] == [50.0, None, 50.0, None]
+    assert [a["route_method"] for a in areas] == ["paper", "paper", "hmm", "hmm"]
     assert all(len(a["route_accuracy"]) == a["route_length"] for a in areas)
     run_app("report", str(folder), "print=false")
     report = folder / "report"
@@ -61,4 +62,5 @@ def test_culling_sweep_searches_routes_with_and_without_culling(checkpoint, prep
     text = (report / "report.md").read_text()
     assert f"| 50 % culling | {areas[0]['route_accuracy'][9]:.2f} |" in text
     assert f"| no culling | {areas[1]['route_accuracy'][9]:.2f} |" in text
+    assert f"| HMM, 50 % culling | {areas[2]['route_accuracy'][9]:.2f} |" in text
     assert OmegaConf.load(folder / "multirun.yaml").sweep_name == "culling"
