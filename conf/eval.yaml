@@ -102,6 +102,12 @@ evaluation:
   # The exported embedding files of this checkpoint on this dataset (<area>.npz + <area>.json key).
   cache_dir: ${paths.output_root}/eval/cache/${geoloc_path_key:${ckpt_path}}/${geoloc_path_key:${data.root}}
 
+# Draw both route searches (paper with the first culling, hmm) along route figure_route of each area, step by
+# step, into figures/route_search/<area>/ (PNG per step, route.gif, steps.json); figure_steps: how many (null: all).
+figure: false
+figure_route: 0
+figure_steps: null
+
 figures:
   enabled: true
   # queries shown in the retrieval figure of each area, and the maps retrieved for each

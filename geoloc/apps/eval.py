@@ -24,7 +24,6 @@
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import logging
 from collections.abc import Mapping, Sequence
@@ -32,33 +31,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from geoloc.apps.runtime import instantiate_group, task_wrapper
+from geoloc.apps.runtime import app_main, instantiate_group, task_wrapper
 from geoloc.errors import InputError
 from geoloc.files import plain
-from geoloc.naming import CONF_DIR, path_safe
+from geoloc.naming import CONF_DIR, path_key, path_safe  # noqa: F401 - path_key: eval folders' names
 
 log = logging.getLogger("geoloc.eval")
-
-
-def path_key(path: str | None) -> str:
-    """A folder name for a checkpoint or dataset path: readable label + hash of the resolved path.
-
-    ``.../model=es/checkpoints/best.ckpt`` -> ``model=es.best-<8 hex>``; ``.../small-city`` -> ``small-city-<8 hex>``.
-    """
-    if path is None or str(path) in ("", "None", "null"):
-        return "none"
-    p = Path(str(path)).expanduser()
-    stem = p.name.split(".")[0] or "root"
-    label = f"{p.parent.parent.name}.{stem}" if p.parent.name == "checkpoints" and p.parent.parent.name else stem
-    return f"{path_safe(label)}-{hashlib.sha1(str(p.resolve()).encode()).hexdigest()[:8]}"
-
-
-if not OmegaConf.has_resolver("geoloc_path_key"):
-    OmegaConf.register_new_resolver("geoloc_path_key", path_key)
 
 
 def select_device(name: str | None) -> Any:
@@ -298,6 +279,23 @@ def optimized_value(payload: Mapping[str, Any], name: str | None) -> float | Non
     return float(np.mean(values))
 
 
+def route_figures(cfg: DictConfig, reports: Sequence[Any], settings: Any, run_dir: Path) -> dict[str, str]:
+    """Both route searches along route ``figure_route`` of each area, drawn step by step; {area: GIF path}."""
+    from geoloc.evaluation.area_metrics import reduced
+    from geoloc.evaluation.route_figure import route_search_figure
+
+    out = {}
+    for report in reports:
+        file, _ = reduced(report.file, settings.route_dim, report.pca)
+        where = run_dir / "figures" / "route_search" / path_safe(report.area)
+        drawn = route_search_figure(file, where, route_index=cfg.get("figure_route", 0),
+                                    steps=cfg.get("figure_steps"), culling=settings.culling[0],
+                                    method=settings.route, min_candidates=settings.min_candidates,
+                                    overlap=settings.overlap)
+        out[report.area] = str((where / drawn["gif"]).relative_to(run_dir))
+    return out
+
+
 def run(cfg: DictConfig) -> dict[str, Any]:
     """Evaluate as ``cfg`` says; returns the metrics.json payload (also written to the run folder)."""
     from geoloc.data.layout import DatasetLayout
@@ -338,6 +336,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                                      examples=int(cfg.figures.get("examples", 4)),
                                      top_k=int(cfg.figures.get("top_k", 5)))
             payload["figures"] = {name: str(path.relative_to(run_dir)) for name, path in figures.items()}
+        if cfg.get("figure"):
+            payload["route_figures"] = route_figures(cfg, reports, settings, run_dir)
     if cfg.get("complexity"):
         payload["complexity"] = measure(cfg, loaded, datamodule.dataset(datamodule.test_areas[0], False), device)
     atomic_write_text(run_dir / "metrics.json", json.dumps(payload, indent=2) + "\n")
@@ -353,7 +353,7 @@ def evaluate(cfg: DictConfig) -> float | None:
     return optimized_value(run(cfg), cfg.get("optimized_metric"))
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="eval", version_base="1.3")
+@app_main("eval", "geoloc-eval")
 def main(cfg: DictConfig) -> float | None:
     return evaluate(cfg)
 

@@ -282,3 +282,36 @@ def test_the_value_returned_to_sweepers():
     assert optimized_value(payload, "recall@1") == 15.0
     assert optimized_value(payload, "route@2") == 40.0
     assert optimized_value(payload, "route@3") is None and optimized_value(payload, None) is None
+
+
+@pytest.mark.slow  # ~12 s CPU: an export, both searches and three frames
+def test_the_hmm_search_end_to_end_with_its_picture(checkpoint, prepared_dataset, tmp_path):
+    from PIL import Image
+
+    from geoloc.evaluation.route_hmm import hmm_route_localization
+    from geoloc.evaluation.route_localization import route_localization
+
+    run, metrics, _ = run_eval(tmp_path, f"ckpt_path={checkpoint}", f"dataset_dir={prepared_dataset}",
+                               "data.test_areas=[test_grid]", "figures.enabled=false", "evaluation.pca_dims=[]",
+                               "evaluation.culling=50", "evaluation.route.method=hmm", "figure=true",
+                               "figure_route=1", "figure_steps=3")
+    m = metrics["areas"]["test_grid"]
+    file = read_embeddings(m["embeddings"])
+    pca = fit_pca(file.map_embeddings.astype(np.float64), 16)
+    arrays = (pca.transform(file.map_embeddings.astype(np.float64)),
+              pca.transform(file.query_embeddings.astype(np.float64)), file.neighbor_ptr, file.neighbor_idx,
+              file.test_routes)
+    hmm = hmm_route_localization(*arrays, temperature=0.11, culling=50.0)
+    paper = route_localization(*arrays, culling=50.0)
+    # the headline is the HMM's, the paper's stays beside it
+    assert m["route_method"] == "hmm" and m["route_accuracy"] == pytest.approx(hmm.accuracy, abs=1e-6)
+    assert m["routes"]["hmm"]["route_accuracy"] == m["route_accuracy"]
+    assert m["routes"]["culling50"]["route_accuracy"] == pytest.approx(paper.accuracy, abs=1e-6)
+    gif = run / metrics["route_figures"]["test_grid"]
+    with Image.open(gif) as image:
+        assert image.n_frames == 3
+    assert len(list(gif.parent.glob("step*.png"))) == 3
+    drawn = {p["kind"]: p for p in json.loads((gif.parent / "steps.json").read_text())["panels"]}
+    assert drawn["hmm"]["best_node"] == hmm.best_node[1, :3].tolist()
+    assert drawn["paper"]["best_node"] == paper.best_node[1, :3].tolist()
+    assert drawn["hmm"]["best_name"] == [str(file.pano_id[n]) for n in hmm.best_node[1, :3]]
