@@ -133,13 +133,14 @@ class Sweep:
 
 
 @functools.lru_cache(maxsize=64)
-def _composed(experiment: str, config_name: str) -> DictConfig | None:
-    """``config_name`` composed with ``experiment=<experiment>`` by Hydra (None when there is no such experiment)."""
+def _composed(experiment: str, config_name: str, extra: tuple[str, ...] = ()) -> DictConfig | None:
+    """``config_name`` composed with ``experiment=<experiment>`` (and ``extra`` overrides) by Hydra (None when there
+    is no such experiment)."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
     from hydra.errors import MissingConfigException
 
-    overrides = [f"experiment={experiment}"]
+    overrides = [f"experiment={experiment}", *extra]
     try:
         if GlobalHydra.instance().is_initialized():  # inside an app (geoloc-report): its search path
             return compose(config_name, overrides=overrides)
@@ -149,9 +150,9 @@ def _composed(experiment: str, config_name: str) -> DictConfig | None:
         return None
 
 
-def composed_experiment(experiment: str, config_name: str = "train") -> DictConfig | None:
+def composed_experiment(experiment: str, config_name: str = "train", *overrides: str) -> DictConfig | None:
     """The config a run of ``experiment`` composes with the app's defaults (scale=paper for geoloc-train)."""
-    return _composed(experiment, config_name)
+    return _composed(experiment, config_name, tuple(overrides))
 
 
 def _experiment_key(experiment: str, key: str, config_name: str = "train") -> Any:

@@ -238,26 +238,36 @@ def _value(value: Any) -> str:
     return str(value)
 
 
-def scale_table(results: Sequence[SweepResult]) -> list[str]:
-    """What our runs' scale leaves out against the paper's: the sizes of one finished row beside scale=paper's."""
+def scale_table(results: Sequence[SweepResult], planned: str = "laptop") -> list[str]:
+    """What our runs' scale leaves out against the paper's: the sizes of one finished row beside scale=paper's (before
+    any row finished: the paper's model composed at ``scale=<planned>``, the runner's default)."""
     training = [r for r in results if r.rows and r.name not in ("embedding_dim", "culling")]
     done = [j for r in training for j in r.rows or [] if j.status == "ok" and j.config is not None]
-    if not done:
-        return ["No training sweep has finished yet: nothing to compare with the paper's scale.", ""]
-    ours = next((j for j in done if j.experiment == REFERENCE_EXPERIMENT), done[0])
-    paper = composed_experiment(ours.experiment) if ours.experiment else None
-    scale = ours.override("scale") or "paper"
-    lines = [f"The sizes of `{ours.experiment or ours.row}` as our sweeps ran it (`scale={scale}`) beside the "
-             "paper's (`scale=paper`, FACTS.md \"Training\"); every row of a sweep shares them.", "",
+    ours = next((j for j in done if j.experiment == REFERENCE_EXPERIMENT), done[0]) if done else None
+    experiment = (ours.experiment if ours is not None else REFERENCE_EXPERIMENT) or REFERENCE_EXPERIMENT
+    scale = ours.override("scale") or "paper" if ours is not None else planned
+    paper = composed_experiment(experiment)
+    mine_cfg = None if ours is not None else composed_experiment(experiment, "train", f"scale={scale}")
+
+    def mine(key: str) -> Any:
+        if ours is not None:
+            return ours.select(key)
+        value = OmegaConf.select(mine_cfg, key, throw_on_resolution_failure=False) if mine_cfg is not None else None
+        return OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
+
+    lines = [f"The sizes of `{experiment}` as our sweeps ran it (`scale={scale}`) beside the paper's (`scale=paper`, "
+             "FACTS.md \"Training\"); every row of a sweep shares them." if ours is not None else
+             f"No training sweep has finished yet: the sizes `scale={scale}` gives `{experiment}` (what "
+             "benchmarks/run_sweeps.sh runs) beside the paper's (`scale=paper`, FACTS.md \"Training\").", "",
              f"| setting | paper | ours (scale={scale}) |", "|---|---|---|"]
     for label, key in SCALE_KEYS:
         theirs = None if paper is None else OmegaConf.select(paper, key, throw_on_resolution_failure=False)
-        mine = ours.select(key)
         theirs = OmegaConf.to_container(theirs) if OmegaConf.is_config(theirs) else theirs
-        if theirs is None and mine is None:
+        value = mine(key)
+        if theirs is None and value is None:
             continue
-        lines.append(f"| {label} | {_value(theirs)} | {_value(mine)} |")
-    queries = sorted({int(a["num_queries"]) for a in (ours.metrics or {}).get("areas", {}).values()
+        lines.append(f"| {label} | {_value(theirs)} | {_value(value) if value is not None else 'none'} |")
+    queries = sorted({int(a["num_queries"]) for a in ((ours.metrics if ours else None) or {}).get("areas", {}).values()
                       if a.get("num_queries")})
     lines += [f"| test locations per area | 5,000 | {', '.join(map(str, queries)) or '-'} |",
               "| training data | 98,767 StreetLearn locations (Manhattan, Pittsburgh), real OSM | "
