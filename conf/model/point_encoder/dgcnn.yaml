@@ -3,6 +3,8 @@
 _target_: geoloc.models.point_encoders.dgcnn.DGCNN
 _partial_: true   # the model adds semantic_labels and the form (global or per-point)
 k: 20
+# Widths of the four EdgeConv layers (the paper's).
+edge_widths: [64, 64, 128, 256]
 # E: channels of the feature volume; the global vector is max || avg = 2E.
 embedding_channels: 2048
 # Per-point form (point-level fusion): Conv1d E -> hidden + BN + LeakyReLU + Dropout + Conv1d -> channels.

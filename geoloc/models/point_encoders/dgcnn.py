@@ -3,6 +3,7 @@
 EdgeConv: for each point i and its k = 20 nearest neighbours j (in the current features), a 1x1 Conv2d
 without bias on (x_j - x_i, x_i), BN, LeakyReLU 0.2, max over j. Widths 64, 64, 128, 256; their
 concatenation (512) -> Conv1d E without bias + BN + LeakyReLU 0.2. 1,144,192 parameters at E = 2048.
+``edge_widths`` changes the four widths (the paper's by default; the demo scale may narrow them).
 
 The convolution is linear, so W [x_j - x_i; x_i] = W_a x_j + (W_b - W_a) x_i: it is computed on the N
 points and the result gathered, which gives the same numbers as convolving the (B, 2C, N, k) edge tensor
@@ -11,10 +12,13 @@ without building it (k times less memory and arithmetic); the weights keep the C
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from geoloc.errors import InputError
 from geoloc.models.point_encoders.base import PointEncoder
 from geoloc.models.point_encoders.neighbors import knn_indices
 
@@ -52,17 +56,20 @@ class DGCNN(PointEncoder):
     name = "dgcnn"
     keeps_points = True
 
-    def __init__(self, k: int = 20, **kwargs) -> None:
+    def __init__(self, k: int = 20, edge_widths: Sequence[int] = EDGE_WIDTHS, **kwargs) -> None:
         super().__init__(**kwargs)
         self.k = k
+        widths = tuple(int(w) for w in edge_widths)
+        if len(widths) < 1 or min(widths) < 1:
+            raise InputError(f"model.point_encoder.edge_widths={list(edge_widths)}: give one or more positive widths")
         convs = []
         last = self.in_channels
-        for width in EDGE_WIDTHS:
+        for width in widths:
             convs.append(EdgeConv(last, width, k))
             last = width
         self.edge_convs = nn.ModuleList(convs)
         self.fuse = nn.Sequential(
-            nn.Conv1d(sum(EDGE_WIDTHS), self.embedding_channels, kernel_size=1, bias=False),
+            nn.Conv1d(sum(widths), self.embedding_channels, kernel_size=1, bias=False),
             nn.BatchNorm1d(self.embedding_channels),
             nn.LeakyReLU(0.2),
         )
