@@ -7,6 +7,8 @@
 #
 #   geoloc-train -m sweep=heights scale=laptop ckpt_path=last hydra/launcher=joblib hydra.launcher.n_jobs=2
 #       # one 2-core machine: ~10 core-minutes a row, a core a job, resumable (all sweeps: benchmarks/run_sweeps.sh)
+#   geoloc-train -m sweep=heights scale=demo optimizer=adamw ckpt_path=last hydra/launcher=joblib \
+#       hydra.launcher.n_jobs=2      # make demo's two models exactly, and flat heights (docs/performance.md)
 #   geoloc-train -m sweep=heights scale=cpu      # larger CPU sizes (ResNet18 to layer4, 5 epochs: hours a row)
 #   geoloc-train -m sweep=heights scale=paper    # the paper's sizes, DDP over the GPUs present
 #   geoloc-report outputs/train/multirun/heights

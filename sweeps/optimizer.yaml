@@ -20,6 +20,8 @@ report:
   table: areas
   metric: recall@1
   figures: [top_percent]
+  # the paper's directions (docs/results.md): each model with Adam against itself with ASAM
+  reference: {'SAFA*': SAFA, 'SAFA-Pol*': SAFA-Pol}
 hydra:
   sweeper:
     params:

@@ -1,7 +1,9 @@
 """Whether our sweep reproduces the paper's directions: each row against the sweep's reference row, per column.
 
-A direction is the sign of a difference the paper prints: row minus the reference row (``report.reference``,
-by default the row with the paper's best mean value) at one area (or one point count of the sampling grid).
+A direction is the sign of a difference the paper prints: row minus the reference row at one area (or one
+point count of the sampling grid). The reference is ``report.reference``: a row for every row, or a mapping
+row -> its reference (the optimizer sweep: each model with Adam against itself with ASAM); by default the
+row with the paper's best mean value.
 Ours is reproduced when it has the same sign and, where the rows have seeds, exceeds one standard
 deviation of the seed noise (``geoloc.report.seeds.paired_difference``); with one seed the sign alone
 decides. Verdicts: ``yes``, ``no`` (the opposite sign beyond the noise), ``noise`` (within one std), and
@@ -79,21 +81,23 @@ def sweep_directions(sweep_key: str | None, jobs: Sequence[Job], spec: dict[str,
     grid = spec.get("table") == "grid"
     columns = _columns(spec, jobs)
     rows = list(dict.fromkeys(j.row for j in jobs))
-    reference = reference_row(sweep_key, metric, rows, [c for c, _ in columns], spec.get("reference"))
-    if reference is None:
-        return []
+    chosen = spec.get("reference")
+    if isinstance(chosen, dict):
+        pairs = [(str(row), str(ref)) for row, ref in chosen.items() if row in rows and ref in rows]
+    else:
+        reference = reference_row(sweep_key, metric, rows, [c for c, _ in columns], chosen)
+        pairs = [] if reference is None else [(row, reference) for row in rows if row != reference]
     out = []
     for code, area in columns:
         def cell(row: str, code: str = code) -> Job | None:
             return next((j for j in jobs if j.row == row and (not grid or j.column == code)), None)
 
-        ref_job = cell(reference)
-        ref_paper = paper_value(sweep_key, metric, reference, code)
-        if ref_job is None or ref_paper is None or ref_job.status != "ok":
-            continue
-        for row in rows:
+        for row, reference in pairs:
+            ref_job, ref_paper = cell(reference), paper_value(sweep_key, metric, reference, code)
             job, paper = cell(row), paper_value(sweep_key, metric, row, code)
-            if row == reference or job is None or paper is None or job.status != "ok" or paper.value == ref_paper.value:
+            if ref_job is None or ref_paper is None or ref_job.status != "ok":
+                continue
+            if job is None or paper is None or job.status != "ok" or paper.value == ref_paper.value:
                 continue
             diff = paired_difference(job, ref_job, lambda run, area=area: metric_value(run, area, metric))
             if diff is None:
@@ -103,9 +107,11 @@ def sweep_directions(sweep_key: str | None, jobs: Sequence[Job], spec: dict[str,
     return out
 
 
-def direction_cells(directions: Sequence[Direction], row: str, reference: str | None) -> str:
-    """A table cell: the symbols of one row's directions in column order (``reference`` for the reference row)."""
-    if row == reference:
-        return "reference"
+def direction_cells(directions: Sequence[Direction], row: str) -> str:
+    """A table cell: the symbols of one row's directions in column order, ``reference`` for a reference row; with
+    several references the row's own is named."""
     mine = [d for d in directions if d.row == row]
-    return " ".join(f"{d.column} {d.symbol}" for d in mine) if mine else "-"
+    if not mine:
+        return "reference" if any(d.reference == row for d in directions) else "-"
+    several = len({d.reference for d in directions}) > 1
+    return ("vs " + mine[0].reference + ": " if several else "") + " ".join(f"{d.column} {d.symbol}" for d in mine)

@@ -158,9 +158,9 @@ def _with_directions(table: Table, result: SweepResult) -> Table:
     chosen = [d for d in result.directions or [] if d.metric == metrics[table.slug]]
     if not chosen:
         return table
-    reference = chosen[0].reference
-    header = [*table.header, f"paper's direction vs {reference}"]
-    body = [[*row, direction_cells(chosen, row[0], reference)] for row in table.rows]
+    references = list(dict.fromkeys(d.reference for d in chosen))
+    header = [*table.header, f"paper's direction vs {references[0]}" if len(references) == 1 else "paper's direction"]
+    body = [[*row, direction_cells(chosen, row[0])] for row in table.rows]
     return Table(table.slug, table.title, header, body, table.csv_header, table.csv_rows, table.notes)
 
 

@@ -113,3 +113,23 @@ def test_culling_curves_are_labelled_by_model_and_route_search(tmp_path, monkeyp
     sweep_figures.culling_figures(collect_sweep(sweep).jobs, tmp_path / "figures")
     assert drawn["w"] == {"5_p2p, paper's search": [0.0] * 10, "5_p2p, HMM": [1.0] * 10}
     assert drawn["wo"] == {"5_p2p, HMM": [2.0] * 10}
+
+
+def test_a_mapping_reference_compares_each_row_with_its_own(tmp_path):
+    """The optimizer sweep: each model with Adam (*) against itself with ASAM; one seed, so the sign decides."""
+    from omegaconf import OmegaConf
+
+    from geoloc.report.collect import Job
+    from geoloc.report.directions import direction_cells, sweep_directions
+
+    top1 = {"SAFA*": (10, 30), "SAFA": (20, 20), "SAFA-Pol*": (5, 5), "SAFA-Pol": (6, 6)}  # (Wall Street, Union Sq.)
+    jobs = [Job(num, tmp_path, [], OmegaConf.create({"paper_row": row}),
+                {"areas": {"test_irregular": {"recall@1": ws}, "test_grid": {"recall@1": us}}})
+            for num, (row, (ws, us)) in enumerate(top1.items())]
+    spec = {"paper": "optimizer", "table": "areas", "metric": "recall@1",
+            "reference": {"SAFA*": "SAFA", "SAFA-Pol*": "SAFA-Pol"}}
+    found = sweep_directions("optimizer", jobs, spec)
+    assert [(d.row, d.reference, d.column, d.ours, d.verdict) for d in found] == [
+        ("SAFA*", "SAFA", "WS", -10.0, "yes"), ("SAFA-Pol*", "SAFA-Pol", "WS", -1.0, "yes"),
+        ("SAFA*", "SAFA", "US", 10.0, "no"), ("SAFA-Pol*", "SAFA-Pol", "US", -1.0, "yes")]
+    assert direction_cells(found, "SAFA*") == "vs SAFA: WS ✓ US ✗" and direction_cells(found, "SAFA") == "reference"
