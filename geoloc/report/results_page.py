@@ -124,7 +124,7 @@ def read_sweep(name: str, folders: Sequence[Path]) -> SweepResult:
     if not folders:
         return result
     sweep = collect_sweep(folders[0])
-    spec = {**spec, **sweep.spec}  # the folder's own spec (as it was run), the sweep file's where it has none
+    spec = {**sweep.spec, **spec}  # the layout is the sweep file's today (the folder's: where the file has none)
     settings = sweep.settings()
     setting, jobs = max(settings.items(), key=lambda kv: sum(j.status == "ok" for j in kv[1]))
     result.spec, result.sweep, result.setting, result.jobs = spec, sweep, setting, jobs

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import sys
 
 from tests.suite.sweep_runs import REPO
 from tests.suite.test_report_results import _fusion
@@ -12,7 +13,7 @@ from tests.suite.test_report_results import _fusion
 def test_the_runner_skips_a_finished_sweep_and_resumes_the_others(tmp_path):
     out = tmp_path / "outputs"
     _fusion(out)  # all six jobs of fusion at scale=laptop wrote metrics.json
-    env = {**os.environ, "PYTHON": str(REPO / ".venv" / "bin" / "python"), "PYTHONPATH": str(REPO)}
+    env = {**os.environ, "PYTHON": sys.executable, "PYTHONPATH": str(REPO)}
     done = subprocess.run(["bash", "benchmarks/run_sweeps.sh", "--dry-run", "--out", str(out), "--only",
                            "fusion culling heights"], cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
