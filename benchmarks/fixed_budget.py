@@ -38,7 +38,7 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from geoloc.apps.demo import epochs_done  # noqa: E402  (the CSV log's validation top-1 per finished epoch)
+from geoloc.apps.demo import choose_precision, epochs_done  # noqa: E402  (the CSV log's validation top-1 per finished epoch)
 from geoloc.errors import InputError  # noqa: E402
 
 
@@ -81,10 +81,13 @@ def max_time(seconds: int) -> str:
 
 
 def train_args(name: str, overrides: list[str], common: list[str], experiment: str, dataset: Path | None,
-               run_dir: Path, budget_s: int, seed: int) -> list[str]:
-    """The geoloc-train command line of one recipe."""
+               run_dir: Path, budget_s: int, seed: int, precision: str | None = None) -> list[str]:
+    """The geoloc-train command line of one recipe (``precision``: ``trainer.precision`` for all, before the
+    recipe's own overrides)."""
     own_experiment = any(o.startswith("experiment=") for o in overrides)
     args = [] if own_experiment else [f"experiment={experiment}"]
+    if precision:
+        args.append(f"trainer.precision={precision}")
     if dataset is not None:
         args.append(f"dataset_dir='{dataset}'")
     args += [f"hydra.run.dir='{run_dir}'", f"seed={seed}", "overwrite=true", "extras.print_config=false",
@@ -170,7 +173,8 @@ def markdown(report: dict[str, Any]) -> str:
              f"Budget: {b['wall_min']:g} min of fitting per recipe x {b['threads']} thread(s) = "
              f"{b['core_min']:g} core-minutes; recipes side by side on {report['machine']}"
              + (" (each pinned to its own cores)" if report["pinned"] else "") + ".", "",
-             f"Experiment `{report['experiment']}`; common overrides: `{' '.join(report['common']) or 'none'}`.", "",
+             f"Experiment `{report['experiment']}`, trainer.precision {report.get('precision', 'of the config')}; "
+             f"common overrides: `{' '.join(report['common']) or 'none'}`.", "",
              "| recipe | overrides | epochs | val top-1 | " + " | ".join(
                  f"{a} top-1 | {a} route@{step}" for a in areas) + f" | mean top-1 | mean route@{step} |",
              "|---|---|---:|---:|" + "---:|---:|" * len(areas) + "---:|---:|"]
@@ -207,6 +211,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.pin == "always" and cores is None:
         raise InputError(f"--pin always: {len(recipes)} recipes x {args.threads} threads need more cores than the "
                          f"{os.cpu_count()} here")
+    # as make demo chooses: bf16 autocast only where the processor runs it fast (it halves a CPU's speed elsewhere)
+    precision = choose_precision(args.precision)
+    print(f"[fixed-budget] trainer.precision={precision}", flush=True)
     jobs: dict[str, dict[str, Any]] = {}
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": str(args.threads),
            "MKL_NUM_THREADS": str(args.threads)}
@@ -214,7 +221,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         run_dir = out / name
         run_dir.mkdir(parents=True, exist_ok=True)
         cmd = train_args(name, overrides, list(args.common or []), args.experiment, dataset, run_dir, budget_s,
-                         args.seed)
+                         args.seed, precision)
         console = (run_dir / "console.log").open("w", encoding="utf-8")
         affinity = cores[i] if cores else None
         process = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=console, stderr=subprocess.STDOUT,
@@ -265,6 +272,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "machine": f"{platform.node()}, {os.cpu_count()} CPUs ({platform.processor() or platform.machine()}), "
                    f"torch {torch.__version__}, load average {load} at the end",
         "experiment": args.experiment, "common": list(args.common or []), "recipes": recipes,
+        "precision": precision,
         "budget": {"wall_min": args.budget_min, "threads": args.threads, "core_min": args.budget_min * args.threads},
         "pinned": cores is not None, "route_step": args.route_step, "results": results,
         "comparison": compare(results),
@@ -290,6 +298,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="pin each recipe to its own cores (auto: when there are enough)")
     parser.add_argument("--route-step", type=int, default=10, help="route accuracy reported at this step")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--precision", default="auto",
+                        help="trainer.precision of every recipe; auto (default): make demo's choice (bf16-mixed "
+                             "where the processor has bf16 matrix instructions, else 32-true)")
     parser.add_argument("--out", help="output folder (default outputs/fixed_budget/<date-time>)")
     parser.add_argument("--poll-s", type=float, default=2.0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)

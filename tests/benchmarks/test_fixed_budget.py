@@ -84,3 +84,11 @@ def test_every_recipe_of_the_levers_file_composes(cfg_factory):
     assert {"EMA", "GeographicBatches", "BatchNormSync"} <= targets
     assert cfg.loss.label_smoothing == 0.1 and cfg.loss.learnable_temperature and cfg.scheduler.warmup.epochs == 1
     assert type(instantiate(cfg.callbacks.ema)).__name__ == "EMA"
+
+
+def test_every_recipe_gets_the_chosen_precision_before_its_own_overrides(tmp_path):
+    fb = _module()
+    cmd = fb.train_args("r", ["trainer.precision=bf16-mixed"], ["a=1"], "demo/safa_pol", None, tmp_path, 60, 0,
+                        "32-true")
+    assert cmd.index("trainer.precision=32-true") < cmd.index("trainer.precision=bf16-mixed")  # the recipe wins
+    assert "trainer.precision=32-true" not in fb.train_args("r", [], [], "demo/safa_pol", None, tmp_path, 60, 0)
