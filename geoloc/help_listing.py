@@ -7,7 +7,9 @@ calls the resolver ``geoloc_help_groups`` instead: the groups of the running app
 has (``experiment=paper/fusion/add`` overrides ``/model``: listed by geoloc-train, not by geoloc-eval)
 and, for a global option, whose sections are sections of the app's config (``paper/culling/culling_50``
 sets ``evaluation``: not listed by geoloc-prepare); a sweep is listed when the app accepts its rows.
-Hydra's groups (``hydra/launcher``, ...) stay in ``--hydra-help``.
+Hydra's groups (``hydra/launcher``, ...) stay in ``--hydra-help``. It needs Hydra alone, so it sits on the
+ground floor beside ``geoloc.naming``, which registers the resolver with the others (every composition path
+imports it for ``CONF_DIR``).
 """
 
 from __future__ import annotations
@@ -101,7 +103,3 @@ def app_groups(*, _root_: Any) -> str:
         lines += [f"{group}: {folders[0]}", *[f"{' ' * len(group)}  {f}" for f in folders[1:]]]
     # string.Template runs over the help text after this: a literal $ must be doubled
     return "\n".join(lines).replace("$", "$$")
-
-
-if not OmegaConf.has_resolver("geoloc_help_groups"):
-    OmegaConf.register_new_resolver("geoloc_help_groups", app_groups)

@@ -1,10 +1,12 @@
 """The ground floor of names: where the configs live and how output folders are named.
 
 ``CONF_DIR`` is the one place that says where ``conf/`` is. The folder names come from small pure
-functions (``path_safe``, ``run_name``, ``sweep_name``, ``job_name``, ``dataset_name``,
-``file_stem``, ``train_dataset_folder``); importing this module registers them as the OmegaConf resolvers that
-``conf/hydra/default.yaml`` and ``conf/paths/default.yaml`` use, so every stage (apps, report,
-tests) that composes a config gets the same names.
+functions (``path_safe``, ``run_name``, ``sweep_name``, ``job_name``, ``dataset_name``, ``file_stem``,
+``path_key``, ``report_dir``); importing this module registers them, and ``--help``'s group listing
+(``geoloc.help_listing``), as the OmegaConf resolvers that ``conf/`` uses, so every path that composes a
+config (apps, report, tests, benchmarks: all import ``CONF_DIR`` from here) resolves it the same way. The one
+resolver that reads a dataset, the dataset part of geoloc-train's run folder, is the apps layer's
+(``geoloc.apps.runtime``), so this floor imports nothing of geoloc's above it.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from omegaconf import OmegaConf
+
+from geoloc.help_listing import app_groups
 
 # The configs, found through the package: geoloc/_conf is a link to the checkout's conf/ (so a checkout runs
 # its own conf/) and a real folder in an installed wheel (pyproject.toml ships conf/ there as package data).
@@ -62,31 +66,29 @@ def dataset_name(city: str | None, osm_path: str | None, seed: int) -> str:
     return f"{path_safe(city)}-seed{seed}"
 
 
-def train_dataset_folder(dataset_dir: str | None, data_root: str | None, prepare_overrides=None) -> str:
-    """The dataset part of a geoloc-train run folder: ``<dataset name>-<digest>`` of ``dataset_dir`` (else
-    ``data.root``) from its manifest (``geoloc.data.manifest.dataset_identity``); the default synthetic city,
-    prepared on the fly and so without a digest yet, by the folder name geoloc-train gives it
-    (``synthetic-seed0[-<prepare_overrides>]``); a folder that is not there by its name (the app then refuses it).
-    """
-    given = dataset_dir or data_root
-    if given:
-        from geoloc.data.formats import DatasetFormatError
-        from geoloc.data.manifest import dataset_identity
-
-        try:
-            name, short = dataset_identity(given)
-        except (DatasetFormatError, OSError):
-            return path_safe(Path(str(given)).expanduser().name)
-        return f"{path_safe(name)}-{short[:8]}"
-    world = OmegaConf.load(CONF_DIR / "world" / "synthetic.yaml")
-    folder = dataset_name(str(world.city), None, int(world.seed))
-    knobs = [str(o) for o in (prepare_overrides or [])]
-    return f"{folder}-{path_safe(','.join(knobs))}" if knobs else folder
-
-
 def file_stem(path: str | None) -> str:
     """The name of a file without its suffixes, for folder names: ``a/us_2d.npz`` -> ``us_2d``."""
     return path_safe(Path(str(path)).name.split(".")[0]) if path else "none"
+
+
+def path_key(path: str | None) -> str:
+    """A folder name for a checkpoint or dataset path: readable label + hash of the resolved path.
+
+    ``.../model=es/checkpoints/best.ckpt`` -> ``model=es.best-<8 hex>``; ``.../small-city`` -> ``small-city-<8 hex>``.
+    """
+    if path is None or str(path) in ("", "None", "null"):
+        return "none"
+    p = Path(str(path)).expanduser()
+    stem = p.name.split(".")[0] or "root"
+    label = f"{p.parent.parent.name}.{stem}" if p.parent.name == "checkpoints" and p.parent.parent.name else stem
+    return f"{path_safe(label)}-{hashlib.sha1(str(p.resolve()).encode()).hexdigest()[:8]}"
+
+
+def report_dir(sweep_dir: str | None, chosen: str | None, output_root: str) -> str:
+    """The report folder: ``report_dir`` when given, else ``<sweep_dir>/report``."""
+    if chosen:
+        return str(chosen)
+    return str(Path(str(sweep_dir)) / "report") if sweep_dir else str(Path(output_root) / "report" / "no_sweep_dir")
 
 
 def launch_dir() -> str:
@@ -112,4 +114,6 @@ _register("geoloc_job_name", job_name)
 _register("geoloc_launch_dir", launch_dir)
 _register("geoloc_dataset_name", dataset_name)
 _register("geoloc_file_stem", file_stem)
-_register("geoloc_train_dataset", train_dataset_folder)
+_register("geoloc_path_key", path_key)
+_register("geoloc_report_dir", report_dir)
+_register("geoloc_help_groups", app_groups)

@@ -27,6 +27,11 @@ job:
         - hydra.run.dir
         - hydra.sweep.dir
         - hydra/launcher
+# The app's config against its schema (geoloc/config_schema: keys, types, ranges) before the run folder is made:
+# a bad value is one line naming the key, and nothing is written.
+callbacks:
+  config_schema:
+    _target_: geoloc.config_schema.check.SchemaCheck
 # --help: the app's own header (its root config sets hydra.help.header: what it does, an example), then
 # only the groups and options this app accepts (geoloc/apps/help.py), then the composed config.
 help:

@@ -33,7 +33,6 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from geoloc.apps.demo_trainings import (
@@ -46,10 +45,10 @@ from geoloc.apps.demo_trainings import (
     run_folder,
     run_trainings,
 )
-from geoloc.apps.runtime import task_wrapper
+from geoloc.apps.runtime import app_main, task_wrapper
 from geoloc.errors import InputError
 from geoloc.files import atomic_write_text
-from geoloc.naming import CONF_DIR, dataset_name, path_safe
+from geoloc.naming import dataset_name, path_safe
 
 log = logging.getLogger("geoloc.demo")
 
@@ -285,7 +284,7 @@ def run_demo(cfg: DictConfig) -> float:
     return float(result["top1_gain"])
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="demo", version_base="1.3")
+@app_main("demo", "geoloc-demo")
 def main(cfg: DictConfig) -> float:
     return run_demo(cfg)
 

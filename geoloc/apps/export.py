@@ -27,17 +27,15 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-import hydra
 import torch
 from omegaconf import DictConfig, open_dict
 from torch import nn
 
 import geoloc
 from geoloc.apps import eval as eval_app
-from geoloc.apps.runtime import task_wrapper
+from geoloc.apps.runtime import app_main, task_wrapper
 from geoloc.errors import InputError
 from geoloc.files import atomic_write_text
-from geoloc.naming import CONF_DIR
 from geoloc.world.categories import NUM_ONEHOT
 from geoloc.world.frames import PUBLISHED_TILE
 
@@ -240,7 +238,7 @@ def export(cfg: DictConfig) -> dict[str, Any]:
     return manifest
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="export", version_base="1.3")
+@app_main("export", "geoloc-export")
 def main(cfg: DictConfig) -> None:
     export(cfg)
 

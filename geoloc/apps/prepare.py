@@ -9,11 +9,9 @@ dataset with the same config is recognised and left alone unless ``overwrite=tru
 
 from __future__ import annotations
 
-import hydra
 from omegaconf import DictConfig
 
-from geoloc.apps.runtime import task_wrapper
-from geoloc.naming import CONF_DIR
+from geoloc.apps.runtime import app_main, task_wrapper
 
 
 @task_wrapper("geoloc-prepare")
@@ -23,7 +21,7 @@ def prepare(cfg: DictConfig) -> str:
     return str(prepare_dataset(cfg).path.parent)
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="prepare", version_base="1.3")
+@app_main("prepare", "geoloc-prepare")
 def main(cfg: DictConfig) -> str:
     return prepare(cfg)
 

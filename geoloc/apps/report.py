@@ -17,26 +17,14 @@ import logging
 import sys
 from pathlib import Path
 
-import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 import geoloc.apps.runtime  # noqa: F401  (registers the resolvers; must come first)
-from geoloc.apps.runtime import task_wrapper
+from geoloc.apps.runtime import app_main, task_wrapper
 from geoloc.errors import InputError
-from geoloc.naming import CONF_DIR
+from geoloc.naming import report_dir
 
 log = logging.getLogger("geoloc.report")
-
-
-def report_dir(sweep_dir: str | None, chosen: str | None, output_root: str) -> str:
-    """The report folder: ``report_dir`` when given, else ``<sweep_dir>/report``."""
-    if chosen:
-        return str(chosen)
-    return str(Path(str(sweep_dir)) / "report") if sweep_dir else str(Path(output_root) / "report" / "no_sweep_dir")
-
-
-if not OmegaConf.has_resolver("geoloc_report_dir"):
-    OmegaConf.register_new_resolver("geoloc_report_dir", report_dir)
 
 
 def as_override(arg: str) -> str:
@@ -87,7 +75,7 @@ def report(cfg: DictConfig) -> Path:
     return path
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="report", version_base="1.3")
+@app_main("report", "geoloc-report")
 def _main(cfg: DictConfig) -> None:
     report(cfg)
 

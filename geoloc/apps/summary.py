@@ -7,18 +7,16 @@ from __future__ import annotations
 
 import json
 
-import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 from rich.console import Console
 from rich.table import Table
 
 import geoloc.apps.runtime  # noqa: F401  (registers the resolvers; must come first)
-from geoloc.apps.runtime import task_wrapper
+from geoloc.apps.runtime import app_main, task_wrapper
 from geoloc.errors import InputError
 from geoloc.models import build_model
 from geoloc.models.parameters import BRANCHES, summarize
-from geoloc.naming import CONF_DIR
 
 FORMATS = ("table", "json")
 
@@ -66,7 +64,7 @@ def summary_task(cfg: DictConfig) -> dict[str, int | float]:
     return result
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="summary", version_base="1.3")
+@app_main("summary", "geoloc-summary")
 def main(cfg: DictConfig) -> None:
     summary_task(cfg)
 

@@ -23,7 +23,7 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from geoloc.apps.runtime import instantiate_group, task_wrapper
+from geoloc.apps.runtime import app_main, instantiate_group, task_wrapper
 from geoloc.errors import InputError
 from geoloc.files import plain
 from geoloc.naming import CONF_DIR, path_safe
@@ -270,7 +270,7 @@ def train(cfg: DictConfig) -> float | None:
     return values[name]
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="train", version_base="1.3")
+@app_main("train", "geoloc-train")
 def main(cfg: DictConfig) -> float | None:
     return train(cfg)
 

@@ -166,10 +166,9 @@ def from_single_class_config(cfg: Mapping[str, Any]) -> dict[str, Any]:
     return {"_target_": _target(family), **out}
 
 
-def build_model(cfg: Mapping[str, Any]) -> nn.Module:
-    """The model of a model config (a DictConfig or plain mapping with ``_target_``); see the module docstring."""
-    from hydra.errors import InstantiationException
-    from hydra.utils import instantiate
+def check_model_config(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The plain config of a model config (a DictConfig or mapping) once its classes take every key and scalar
+    value of it (InputError otherwise), with nothing built: geoloc's config schema runs it at composition."""
     from omegaconf import DictConfig, OmegaConf
 
     plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
@@ -178,6 +177,15 @@ def build_model(cfg: Mapping[str, Any]) -> nn.Module:
     if plain["_target_"] == SINGLE_CLASS_TARGET:
         plain = from_single_class_config(plain)
     _check_keys(plain, str(plain.get("name", plain["_target_"])))
+    return plain
+
+
+def build_model(cfg: Mapping[str, Any]) -> nn.Module:
+    """The model of a model config (a DictConfig or plain mapping with ``_target_``); see the module docstring."""
+    from hydra.errors import InstantiationException
+    from hydra.utils import instantiate
+
+    plain = check_model_config(cfg)
     try:
         model = instantiate(plain)
     except InstantiationException as err:
