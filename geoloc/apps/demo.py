@@ -42,6 +42,7 @@ from geoloc.apps.demo_trainings import (
     compose_config,
     epochs_done,
     quoted,
+    read_json,
     run_folder,
     run_trainings,
 )
@@ -205,6 +206,12 @@ def epoch_line(run_dir: Path, epochs: Any) -> str:
     """``1.2, 3.4, 7.0 % (3 of 6 epochs: stopped by the time limit)`` from a run's CSV log."""
     done = epochs_done(run_dir)
     text = ", ".join(f"{v:.1f}" for v in done) + " %" if done else "none logged"
+    fitted = read_json(run_dir / "time_budget.json")  # callbacks.time_budget's decision, when it cut the epochs
+    if fitted and int(fitted.get("epochs", 0)) < int(fitted.get("asked_epochs", 0)):
+        text += (f" ({fitted['epochs']} of {fitted['asked_epochs']} epochs: epoch 0 took "
+                 f"{fitted['first_epoch_s']:.0f} s and {fitted['time_left_s']:.0f} s were left, so the epochs and the "
+                 "cosine schedule were fitted to the time limit)")
+        epochs = int(fitted["epochs"])
     if isinstance(epochs, int) and len(done) < epochs:
         text += f" ({len(done)} of {epochs} epochs: **training stopped early**, by the time limit or an interruption)"
     return text
