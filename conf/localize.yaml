@@ -1,5 +1,6 @@
 # geoloc-localize: where were these panoramas taken? (geoloc/apps/localize.py)
 #   geoloc-localize ckpt_path=<file.ckpt> dataset_dir=<folder> queries=<panorama file or folder> [area=<name>] [top_k=5]
+#   geoloc-localize ckpt_path=<file.ckpt> dataset_dir=<folder> queries=<folder or [a.jpg,b.jpg]> sequence=true
 # Ranks the locations of one area of the dataset for each query panorama by the similarity of their map
 # embeddings, prints the top-k (pano id, lat/lon, similarity), and writes into the run folder
 # localize.json, localize.csv and candidates/<query>.png (the candidates on the area's map). A query file
@@ -23,6 +24,17 @@ queries: null
 # The area whose locations are ranked; null: the dataset's first test area.
 area: null
 top_k: 5
+# The queries are consecutive panoramas along one route (a folder sorted by name, or a list of files in route
+# order): localise the route step by step with both searches on the area's street graph (localize.json's route,
+# route_figure/). route_dim: PCA size of the search (geoloc-eval's 16); culling: the paper's search's; the HMM's
+# temperature (in units of the area's median map-to-nearest-query distance) and culling as in conf/eval.yaml.
+sequence: false
+route_dim: 16
+culling: 50
+min_candidates: 100
+overlap: 5
+hmm_temperature: 0.11
+hmm_culling: 50
 # Recompute the area's cached embeddings even when they were exported with another checkpoint or data config.
 overwrite: false
 device: auto

@@ -171,3 +171,47 @@ def test_localize_bad_input(checkpoint, prepared_dataset, tmp_path, capsys):
     assert "unknown area 'harbour'" in _error(capsys, cfg)
     cfg = compose_config("localize", [*base[:-1], f"queries={tmp_path / 'none'}"], output_dir=tmp_path / "c")
     assert "no such file or folder" in _error(capsys, cfg)
+
+
+@pytest.mark.slow  # an export and both searches on a prepared city, four frames
+def test_localize_a_sequence_along_a_route(checkpoint, prepared_dataset, tmp_path):
+    """Four of test_riverside's panoramas along one of its routes, given as a list in route order."""
+    from PIL import Image
+
+    from geoloc.evaluation.pca import fit_pca
+    from geoloc.evaluation.route_hmm import hmm_route_localization
+    from geoloc.evaluation.route_localization import route_localization
+
+    layout = DatasetLayout(prepared_dataset)
+    split = read_area_split(layout, "test_riverside")
+    route = np.load(prepared_dataset / "routes" / "test_riverside.npz")["test_routes"][2, :4]
+    files = []
+    for row in route:
+        files.append(tmp_path / "queries" / f"{split.pano_id[row]}.jpg")
+        files[-1].parent.mkdir(exist_ok=True)
+        shutil.copy(layout.panorama("synthetic", str(split.pano_id[row])), files[-1])
+    listed = ",".join(f"'{f}'" for f in files)
+    cfg = compose_config("localize", [*QUICK_LOCALIZE, f"ckpt_path={checkpoint}", f"dataset_dir={prepared_dataset}",
+                                      f"queries=[{listed}]", "area=test_riverside", "sequence=true",
+                                      "min_candidates=10"], output_dir=tmp_path)
+    localize_app(cfg)
+    run = tmp_path / "run"
+    payload = json.loads((run / "localize.json").read_text())
+    record = payload["route"]
+    assert record["true_route"] == route.tolist()
+    assert [Path(s["query"]).name for s in record["steps"]] == [f.name for f in files]
+    # each step's best location is the searches' on the exported file (PCA-16) for this route
+    cached = read_embeddings(payload["embeddings"])
+    pca = fit_pca(cached.map_embeddings.astype(np.float64), 16)
+    arrays = (pca.transform(cached.map_embeddings.astype(np.float64)),
+              pca.transform(cached.query_embeddings.astype(np.float64)), cached.neighbor_ptr, cached.neighbor_idx,
+              route[None, :])
+    paper = route_localization(*arrays, culling=50.0, min_candidates=10)
+    hmm = hmm_route_localization(*arrays, temperature=0.11, culling=50.0, min_candidates=10)
+    for kind, result in (("paper", paper), ("hmm", hmm)):
+        assert [s[kind]["row"] for s in record["steps"]] == result.best_node[0].tolist()
+        assert [s[kind]["localised"] for s in record["steps"]] == result.success[0].tolist()
+        assert [s[kind]["pano_id"] for s in record["steps"]] == [str(split.pano_id[n]) for n in result.best_node[0]]
+    with Image.open(run / record["figure"]) as gif:
+        assert gif.n_frames == 4
+    assert len(list((run / "route_figure").glob("step*.png"))) == 4
