@@ -1,0 +1,88 @@
+"""Route accuracy by step, the HMM search against the paper's, on the authors' published Union Square files.
+
+    .venv/bin/python benchmarks/routes_hmm_vs_paper.py [--published ../shared/reference/published-routes]
+        [--out docs/figures/routes_hmm_vs_paper.png] [--temperature 0.11] [--culling 50]
+
+One panel per file (2d, 2dsafapolar, dgcnn2to3): route top-1 accuracy (%) at steps 1-40 over the 500
+published routes, the paper's search (checked against the file's own ranking_culling<c>) and the HMM
+filter (``evaluation.route.method=hmm`` at the configs' temperature), both with the same culling; below
+each, the HMM's gain in points. Prints the accuracies at steps 1, 3, 5, 10, 20, 40 and the mean over 3-10.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from geoloc.evaluation.embeddings import read_embeddings
+from geoloc.evaluation.metric_curves import save_figure
+from geoloc.evaluation.route_method import HMMSettings, RouteMethod, localize_routes
+
+REPO = Path(__file__).resolve().parents[1]
+MODELS = {"2d": "2-D (ES)", "2dsafapolar": "2-D (SAFA-Pol)", "dgcnn2to3": "2.5D (DGCNN pixel-to-point)"}
+
+
+def accuracies(path: Path, temperature: float, culling: float) -> tuple[np.ndarray, np.ndarray]:
+    """(paper (T,), hmm (T,)) route accuracy in % on the file's routes; the paper's equals the published ranking."""
+    f = read_embeddings(path)
+    arrays = (f.map_embeddings, f.query_embeddings, f.neighbor_ptr, f.neighbor_idx, f.test_routes)
+    paper = localize_routes(*arrays, culling=culling)
+    published = f.rankings.get(f"culling{culling:g}")
+    if published is not None and not np.array_equal(paper.success, published.astype(bool)):
+        raise SystemExit(f"{path}: the paper's search differs from the published ranking_culling{culling:g}")
+    method = RouteMethod(method="hmm", hmm=HMMSettings(temperature=temperature, culling=culling))
+    hmm = localize_routes(*arrays, method=method)
+    return paper.accuracy, hmm.accuracy
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--published", type=Path, default=REPO.parent / "shared" / "reference" / "published-routes")
+    parser.add_argument("--out", type=Path, default=REPO / "docs" / "figures" / "routes_hmm_vs_paper.png")
+    parser.add_argument("--temperature", type=float, default=0.11)
+    parser.add_argument("--culling", type=float, default=50.0)
+    args = parser.parse_args()
+
+    fig = Figure(figsize=(13, 5.2), layout="constrained")
+    grid = fig.add_gridspec(2, len(MODELS), height_ratios=[3, 1])
+    print("| file | method | step 1 | 3 | 5 | 10 | 20 | 40 | 3-10 |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    for col, (name, title) in enumerate(MODELS.items()):
+        paper, hmm = accuracies(args.published / f"unionsquare5k_{name}.npz", args.temperature, args.culling)
+        steps = np.arange(1, len(paper) + 1)
+        top = fig.add_subplot(grid[0, col])
+        top.plot(steps, paper, color="tab:gray", ls="--", lw=2, label=f"paper's search ({args.culling:g} % culling)")
+        top.plot(steps, hmm, color="tab:red", lw=2, label=f"HMM filter (T {args.temperature:g}, "
+                                                           f"{args.culling:g} % culling)")
+        top.set_title(f"{name}: {title}", fontsize=11)
+        top.set_ylim(30, 101)
+        top.set_xlim(0.4, len(steps) + 0.6)
+        top.grid(alpha=0.3)
+        top.tick_params(labelbottom=False)
+        if col == 0:
+            top.set_ylabel("route top-1 accuracy (%)")
+            top.legend(loc="lower right", fontsize=9)
+        gain = fig.add_subplot(grid[1, col], sharex=top)
+        gain.bar(steps, hmm - paper, color=np.where(hmm >= paper, "tab:red", "tab:blue"), width=0.8)
+        gain.axhline(0, color="black", lw=0.8)
+        gain.axvspan(2.5, 10.5, color="tab:orange", alpha=0.12, lw=0)
+        gain.set_ylim(min(-1.0, float((hmm - paper).min()) - 1), max(12.0, float((hmm - paper).max()) + 1))
+        gain.set_xlabel("route length (steps)")
+        gain.grid(alpha=0.3)
+        if col == 0:
+            gain.set_ylabel("HMM - paper\n(points)")
+        mid = slice(2, 10)
+        for method, acc in (("paper", paper), ("hmm", hmm)):
+            cells = " | ".join(f"{acc[s - 1]:.1f}" for s in (1, 3, 5, 10, 20, 40))
+            print(f"| {name} | {method} | {cells} | {acc[mid].mean():.1f} |")
+    fig.suptitle("Route localisation on the authors' published Union Square embeddings (500 routes, 5,000 "
+                 "locations): the HMM filter against the paper's search; shaded: steps 3-10", fontsize=12)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    print(f"wrote {save_figure(fig, args.out, dpi=110)}")
+
+
+if __name__ == "__main__":
+    main()
