@@ -18,8 +18,11 @@ $(STAMP):
 	@rm -f $(VENV)/.geoloc-deps-*
 	@touch $@
 
+# Two pytest-xdist workers (a file per worker at a time, so a module's fixtures are built once): the suite is mostly
+# single-threaded, and a 2-core machine runs two tests at once. TEST_WORKERS=0 runs it in one process.
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

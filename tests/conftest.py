@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -77,11 +79,39 @@ def published_routes() -> Path:
     return PUBLISHED_ROUTES
 
 
-@pytest.fixture(scope="session")
-def prepared_dataset(tmp_path_factory) -> Path:
-    """A complete dataset written by ``geoloc-prepare`` for the small synthetic city (built once)."""
-    root = tmp_path_factory.mktemp("prepared") / "small-city"
+def built_once(tmp_path_factory, name: str, build: Callable[[Path], Path]) -> Path:
+    """What ``build(<empty folder>)`` returns, built once per test run for a session fixture.
+
+    Alone, in a folder of this run's temporary root. Under pytest-xdist (``make test`` runs two workers), in the
+    root that the workers share, under a file lock: the first worker to ask builds it, the others wait and
+    reuse it (tests only read session data). A failed build leaves no record, so the next worker tries again.
+    """
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:
+        return build(tmp_path_factory.mktemp(name))
+    from filelock import FileLock
+
+    shared = tmp_path_factory.getbasetemp().parent  # <run>/popen-gw<N> is each worker's own
+    record = shared / f"{name}.built"
+    with FileLock(str(shared / f"{name}.lock")):
+        if record.is_file():
+            return Path(record.read_text())
+        where = shared / name
+        shutil.rmtree(where, ignore_errors=True)
+        where.mkdir()
+        result = build(where)
+        record.write_text(str(result))
+    return result
+
+
+def _prepare_small_city(where: Path) -> Path:
+    root = where / "small-city"
     run_prepare(root, SMALL_CITY)
     manifest = json.loads((root / "manifest.json").read_text())
     assert manifest["complete"], manifest
     return root
+
+
+@pytest.fixture(scope="session")
+def prepared_dataset(tmp_path_factory) -> Path:
+    """A complete dataset written by ``geoloc-prepare`` for the small synthetic city (built once)."""
+    return built_once(tmp_path_factory, "prepared", _prepare_small_city)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import compose_config
+from tests.conftest import built_once, compose_config
 from tests.evaluation.eval_runs import SECOND_CITY, TINY_MODEL
 
 
@@ -17,20 +17,23 @@ def trained(prepared_dataset, tmp_path_factory) -> Path:
 
     It holds ``checkpoints/best.ckpt`` and the training run's own test ``metrics.json``.
     """
-    import torch
 
-    from geoloc.apps.train import train
+    def train_tiny(where: Path) -> Path:
+        import torch
 
-    where = tmp_path_factory.mktemp("trained")
-    cfg = compose_config("train", [*TINY_MODEL, f"dataset_dir={prepared_dataset}", "trainer.max_epochs=1",
-                                   "+trainer.limit_train_batches=2"], output_dir=where)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        train(cfg)
-    finally:
-        torch.set_num_threads(threads)
-    run = where / "run"
+        from geoloc.apps.train import train
+
+        cfg = compose_config("train", [*TINY_MODEL, f"dataset_dir={prepared_dataset}", "trainer.max_epochs=1",
+                                       "+trainer.limit_train_batches=2"], output_dir=where)
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            train(cfg)
+        finally:
+            torch.set_num_threads(threads)
+        return where / "run"
+
+    run = built_once(tmp_path_factory, "trained", train_tiny)
     assert (run / "checkpoints" / "best.ckpt").is_file()
     assert json.loads((run / "metrics.json").read_text())["areas"]
     return run
@@ -44,8 +47,10 @@ def checkpoint(trained) -> Path:
 @pytest.fixture(scope="session")
 def second_city(tmp_path_factory) -> Path:
     """A complete dataset of another synthetic city (seed 11), written by the prepare pipeline."""
-    from geoloc.prepare.pipeline import prepare_dataset
+    def prepare_second(where: Path) -> Path:
+        from geoloc.prepare.pipeline import prepare_dataset
 
-    where = tmp_path_factory.mktemp("second")
-    cfg = compose_config("prepare", [*SECOND_CITY, f"dataset_dir={where / 'second-city'}"], output_dir=where)
-    return prepare_dataset(cfg).path.parent
+        cfg = compose_config("prepare", [*SECOND_CITY, f"dataset_dir={where / 'second-city'}"], output_dir=where)
+        return prepare_dataset(cfg).path.parent
+
+    return built_once(tmp_path_factory, "second", prepare_second)
