@@ -127,7 +127,7 @@ hydra:
     header: |-
       geoloc-eval: evaluate a checkpoint on a dataset's test areas (recall@1/5/10/1 % at each PCA size, route
       localisation with and without culling, figures); each area's embeddings are exported once and reused.
-      Example: geoloc-eval ckpt_path=outputs/train/synthetic-seed0/default/base/checkpoints/best.ckpt dataset_dir=outputs/datasets/synthetic
+      Example: geoloc-eval ckpt_path=outputs/train/synthetic-seed0/default/base/checkpoints/best.ckpt dataset_dir=outputs/datasets/synthetic-seed0
   run:
     dir: ${paths.output_root}/${task_name}/${geoloc_path_key:${ckpt_path}}/${geoloc_path_key:${data.root}}/${geoloc_path_safe:${hydra:job.override_dirname}}
   sweep:

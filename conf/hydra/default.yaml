@@ -33,7 +33,7 @@ callbacks:
   config_schema:
     _target_: geoloc.config_schema.check.SchemaCheck
 # --help: the app's own header (its root config sets hydra.help.header: what it does, an example), then
-# only the groups and options this app accepts (geoloc/apps/help.py), then the composed config.
+# only the groups and options this app accepts (geoloc/help_listing.py), then the composed config.
 help:
   app_name: geoloc-${hydra.job.name}
   footer: |-
