@@ -13,6 +13,7 @@ import optuna
 import pytest
 from omegaconf import OmegaConf
 
+from tests.conftest import compose_config
 from tests.suite.sweep_runs import TINY, run_app
 
 # TINY with one validation batch and the CSV logger (the trials' values are checked against what the jobs logged)
@@ -91,7 +92,11 @@ def test_optuna_search_trains_its_trials_resumes_from_its_study_and_is_reported(
     jobs = [p for p in folder.iterdir() if (p / ".hydra").is_dir()]
     assert len(jobs) == 3
 
-    run_app("report", str(folder), "print=false")
+    # geoloc-report on the folder, in process (the command line's bare-folder form: test_report.py)
+    from geoloc.apps.report import report
+
+    assert report(compose_config("report", [f"sweep_dir={folder}", "print=false"], output_dir=tmp_path)) == (
+        folder / "report" / "trials.md")
     text = (folder / "report" / "trials.md").read_text()
     assert "3 trials, maximize `val/recall@1`." in text
     rows = [line for line in text.splitlines() if line.startswith("| ") and "| complete |" in line]
