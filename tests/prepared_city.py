@@ -10,12 +10,17 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-# A small synthetic city, quick to prepare: the dataset that the prepare, data and training tests share.
+# A small synthetic city, quick to prepare: the dataset that the prepare, data and training tests share. Its three
+# test areas and validation keep every location (46, 96, 48; 42); the training area is cut to the 96 locations
+# nearest its centre (of 376: no test trains more than a few batches) and each contact sheet to one location, which
+# halved the rendering stages (tiles, panoramas, contact sheets: 156 s -> 80 s on the loaded 2-core VM).
 SMALL_CITY = [
     "world.extent_m=600",
     "world.seed=3",
+    "world.train_locations=96",
     "views.width=256",
     "views.height=128",
+    "contact_sheet.locations_per_area=1",
     "workers=2",
 ]
 
