@@ -8,7 +8,8 @@
 # Each training sweep is one `geoloc-train -m sweep=<name> scale=<scale>` with `hydra/launcher=joblib`,
 # --jobs jobs side by side (default 2, a core each: OMP_NUM_THREADS=1), seeds 0,1,2 for the sweeps whose paper
 # differences are under ~3 top-1 points (fusion, encoders, semantic_label), one seed for the others; then the
-# evaluation-only sweeps (embedding_dim, culling) on the fusion sweep's Pixel-to-Point* checkpoint (seed 0).
+# evaluation-only sweeps (embedding_dim, culling) on the fusion sweep's Pixel-to-Point* checkpoint (seed 0), one
+# job at a time (they share its cached embeddings).
 # Killed or stopped, the same command resumes: a sweep whose jobs all wrote metrics.json at this scale is
 # skipped, any other reruns with ckpt_path=last (each job resumes its own last checkpoint; a finished job of
 # it is only tested again). Each run of a sweep appends its wall time to <sweep folder>/wall_time.json, and
@@ -36,7 +37,7 @@ while [ $# -gt 0 ]; do
     --results) RESULTS=$2; shift 2 ;;
     --only) ONLY=$2; shift 2 ;;
     --dry-run) DRY=1; shift ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
     *) echo "run_sweeps.sh: error: unknown option $1 (--scale, --jobs, --out, --results, --only, --dry-run)" >&2
        exit 2 ;;
   esac
@@ -105,9 +106,9 @@ for name in $ORDER; do
       fi
       folder=$(eval_folder "$name")
       if [ -n "$folder" ] && complete "$folder"; then say "$name: complete ($folder)"; continue; fi
-      # quoted: the folder's commas would make a multirun of it
-      command=("$PY" -m geoloc.apps.eval -m "sweep=$name" "ckpt_path='$checkpoint'" hydra/launcher=joblib
-               "hydra.launcher.n_jobs=$JOBS" "paths.output_root=$OUT")
+      # one job at a time: the first exports the checkpoint's embeddings into geoloc-eval's cache, the others read
+      # them (side by side they would all export); the checkpoint quoted: its folder's commas would make a multirun
+      command=("$PY" -m geoloc.apps.eval -m "sweep=$name" "ckpt_path='$checkpoint'" "paths.output_root=$OUT")
       timed "${command[@]}"
       folder=$(eval_folder "$name") ;;
     *)

@@ -14,11 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from geoloc.report.collect import Job
+from geoloc.report.collect import LOCATION_KEYS, Job
+
+# Overrides that do not make another row: the seed, and where things are (ckpt_path=last on a resumed run, ...)
+_NOT_A_ROW = {"seed", *(k for k in LOCATION_KEYS if k != "experiment")}
 
 
 def _row_key(job: Job) -> tuple[str, ...]:
-    return tuple(o for o in job.overrides if o.lstrip("+~").partition("=")[0] != "seed")
+    return tuple(o for o in job.overrides if o.lstrip("+~").partition("=")[0] not in _NOT_A_ROW)
 
 
 def _mean(values: list[Any]) -> Any:

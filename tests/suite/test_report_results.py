@@ -10,7 +10,7 @@ from PIL import Image
 from geoloc.apps.report import results_options
 from geoloc.report import sweep_figures
 from geoloc.report.collect import collect_sweep
-from geoloc.report.results_page import write_results
+from geoloc.report.results_page import sweep_file, write_results
 from geoloc.report.seeds import merge_seeds
 from tests.suite.test_report import FUSION_SPEC, _job, _multirun
 
@@ -46,9 +46,7 @@ def _fusion(root):
 
 def _heights(root):
     sweep = root / "train" / "multirun" / "heights"
-    spec = {"title": "Heights", "paper": "heights", "table": "areas", "metric": "recall@1", "figures": [],
-            "gains": [["Real heights", "Flat heights"], ["Flat heights", "SAFA-Pol (2-D)"],
-                      ["Real heights", "SAFA-Pol (2-D)"]], "note": "Beyond the paper: no paper numbers."}
+    spec = sweep_file("heights")[0]  # the sweep file's report spec: the gains real - flat, flat - 2-D, real - 2-D
     rows = {"real": ("Real heights", (30, 30, 30)), "flat": ("Flat heights", (20, 25, 30)),
             "safa_pol": ("SAFA-Pol (2-D)", (10, 15, 10))}
     _multirun(sweep, "heights", spec, [f"paper/heights/{r}" for r in rows], ["sweep=heights", "scale=laptop"])
@@ -67,6 +65,10 @@ def test_results_page_judges_directions_and_lists_what_did_not_run(tmp_path):
     root = tmp_path / "outputs"
     _fusion(root)
     _heights(root)
+    bad = root / "train" / "multirun" / "points"  # a half-written metrics.json: that sweep alone is not readable
+    _multirun(bad, "points", {"paper": "points"}, ["paper/points/points_256"], ["sweep=points"])
+    _job(bad, "0_points_256", ["experiment=paper/points/points_256", "sweep=points"], {})
+    (bad / "0_points_256" / "metrics.json").write_text("{")
     out = tmp_path / "docs" / "results"
     text = write_results(root, out).read_text()
     assert (tmp_path / "docs" / "results.md").is_file()
@@ -75,6 +77,8 @@ def test_results_page_judges_directions_and_lists_what_did_not_run(tmp_path):
     assert "| [heights](#heights) | 3 / 3 | 1 | - (no paper numbers) |" in text
     assert "| [sampling](#sampling) | not run yet | - | - | - |" in text
     assert '<a id="sampling"></a>' in text and "**Not run yet.**" in text
+    assert "| [points](#points) | not readable | - | - | - |" in text
+    assert f"**Not readable**: {bad}/0_points_256/metrics.json: not readable as JSON" in text
     # ours (mean ± std over seeds) beside the paper's, and the verdict per area against the reference row
     assert ("| Concatenate | 52.00 ± 2.00 | 63.38 | 70.00 ± 0.00 | 56.98 | 50.00 ± 10.00 | 74.10 | HR ✓ WS ✗ US ≈ |"
             in text)
@@ -83,7 +87,7 @@ def test_results_page_judges_directions_and_lists_what_did_not_run(tmp_path):
     # heights: real - flat, flat - 2-D, real - 2-D, and the heights' share of the whole gain
     assert "| Real heights − Flat heights | +10.00 | +5.00 | +0.00 | +5.00 |" in text
     assert "| Flat heights − SAFA-Pol (2-D) | +10.00 | +10.00 | +20.00 | +13.33 |" in text
-    assert "| 50 | 33 | 0 | 27 |" in text and "Beyond the paper: no paper numbers." in text
+    assert "| 50 | 33 | 0 | 27 |" in text and "Beyond the paper (it has no such ablation), so no paper numbers." in text
     # what the scale leaves out: the paper's row composed at scale=paper beside ours
     assert "| embedding size | 4096 | 512 |" in text and "| epochs | 60 | 3 |" in text
     with Image.open(out / "fusion" / "bars.png") as image:

@@ -22,8 +22,7 @@ def test_the_runner_skips_a_finished_sweep_and_resumes_the_others(tmp_path):
     python = env["PYTHON"]
     assert lines == [
         f"fusion: complete ({out}/train/multirun/fusion)",
-        f"{python} -m geoloc.apps.eval -m sweep=culling ckpt_path='{checkpoint}' hydra/launcher=joblib "
-        f"hydra.launcher.n_jobs=2 paths.output_root={out}",
+        f"{python} -m geoloc.apps.eval -m sweep=culling ckpt_path='{checkpoint}' paths.output_root={out}",
         f"{python} -m geoloc.apps.train -m sweep=heights scale=laptop ckpt_path=last hydra/launcher=joblib "
         f"hydra.launcher.n_jobs=2 paths.output_root={out}",
         "done: docs/results.md"]
