@@ -33,6 +33,7 @@ from omegaconf import OmegaConf
 from geoloc.naming import CONF_DIR
 from geoloc.training.module import GeolocLightningModule
 from geoloc.training.optimizers import build_optimizer
+from geoloc.training.precision import choose_precision
 
 
 def compose(experiment: str, extra: list[str]):
@@ -108,7 +109,7 @@ def main() -> None:
     if args.threads:
         torch.set_num_threads(args.threads)
     cfg = compose(args.experiment, overrides)
-    precision = args.precision or str(cfg.trainer.precision)
+    precision = choose_precision(args.precision or str(cfg.trainer.precision))
     plain = {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("model", "optimizer", "loss")}
     torch.manual_seed(0)
     module = GeolocLightningModule(model=plain["model"], optimizer=plain["optimizer"], loss=plain["loss"]).train()

@@ -38,8 +38,9 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from geoloc.apps.demo import choose_precision, epochs_done  # noqa: E402  (the CSV log's validation top-1 per finished epoch)
+from geoloc.apps.demo import epochs_done  # noqa: E402  (the CSV log's validation top-1 per finished epoch)
 from geoloc.errors import InputError  # noqa: E402
+from geoloc.training.precision import choose_precision  # noqa: E402
 
 
 def parse_recipe(text: str) -> tuple[str, list[str]]:

@@ -28,6 +28,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from geoloc.naming import CONF_DIR
 from geoloc.training.module import GeolocLightningModule
+from geoloc.training.precision import choose_precision
 
 
 class RandomBatches(Dataset):
@@ -123,7 +124,7 @@ def main() -> None:
     trainer = L.Trainer(max_epochs=1, limit_train_batches=total, limit_val_batches=0, logger=False,
                         enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
                         accelerator=cfg.trainer.accelerator if args.scale == "cpu" else "auto", devices=1,
-                        precision=args.precision or cfg.trainer.precision, callbacks=[timer])
+                        precision=choose_precision(args.precision or cfg.trainer.precision), callbacks=[timer])
     trainer.fit(module, **loaders)
     seconds = timer.times[-1] - timer._t0
     steps = len(timer.times)

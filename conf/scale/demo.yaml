@@ -26,7 +26,7 @@ data:
     num_points: 128
 trainer:
   max_epochs: 7
-  precision: bf16-mixed
+  precision: auto   # bf16-mixed where the processor runs it fast, else 32-true (geoloc/training/precision.py)
 optimizer:
   lr: 2.0e-3
   scale_lr_by_world_size: false

@@ -50,19 +50,9 @@ from geoloc.apps.runtime import app_main, task_wrapper
 from geoloc.errors import InputError
 from geoloc.files import atomic_write_text
 from geoloc.naming import dataset_name, path_safe
+from geoloc.training.precision import choose_precision
 
 log = logging.getLogger("geoloc.demo")
-
-
-def bf16_available() -> bool:
-    """Whether bf16 autocast runs fast here: a GPU with bf16, or a CPU with AMX or AVX512-BF16 instructions."""
-    import torch
-
-    if torch.cuda.is_available():
-        return bool(torch.cuda.is_bf16_supported())
-    cpu = getattr(torch, "cpu", None)
-    checks = ("_is_amx_tile_supported", "_is_avx512_bf16_supported")
-    return any(bool(getattr(cpu, name, lambda: False)()) for name in checks)
 
 
 def choose_parallel(setting: Any, jobs: int) -> bool:
@@ -74,13 +64,6 @@ def choose_parallel(setting: Any, jobs: int) -> bool:
     if setting in (None, "", "auto"):
         return not torch.cuda.is_available() and (os.cpu_count() or 1) >= jobs > 1
     return bool(setting)
-
-
-def choose_precision(setting: str | None) -> str:
-    """``auto`` -> ``bf16-mixed`` where bf16 runs fast (``bf16_available``), else ``32-true``; others as given."""
-    if setting in (None, "", "auto"):
-        return "bf16-mixed" if bf16_available() else "32-true"
-    return str(setting)
 
 
 class Progress:

@@ -27,6 +27,7 @@ from geoloc.apps.runtime import app_main, instantiate_group, task_wrapper
 from geoloc.errors import InputError
 from geoloc.files import plain
 from geoloc.naming import CONF_DIR, path_safe
+from geoloc.training.precision import choose_precision
 
 log = logging.getLogger("geoloc.train")
 
@@ -224,7 +225,10 @@ def run(cfg: DictConfig) -> tuple[dict[str, Any], Any]:
     datamodule = GeolocDataModule(cfg.data)
     callbacks = [*instantiate_group(cfg.get("callbacks"), "callbacks"), RunRecord(record)]
     loggers = instantiate_group(cfg.get("logger"), "logger")
-    trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    precision = choose_precision(cfg.trainer.get("precision"))  # auto: bf16 only where it runs fast
+    if str(cfg.trainer.get("precision")) == "auto":
+        log.info("trainer.precision=auto: %s on this machine", precision)
+    trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False, precision=precision)
     for logger in trainer.loggers:
         logger.log_hyperparams({**{k: plain(cfg.get(k)) for k in
                                    ("model", "data", "optimizer", "scheduler", "loss", "trainer", "seed")},

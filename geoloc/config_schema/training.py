@@ -32,7 +32,7 @@ class TrainerSchema:
     devices: Any = "auto"
     strategy: Any = "auto"
     num_nodes: int = ranged(1, ge=1)
-    precision: Any = one_of("32-true", *PRECISIONS, 64, 32, 16)
+    precision: Any = one_of("32-true", "auto", *PRECISIONS, 64, 32, 16)  # auto: geoloc/training/precision.py
     check_val_every_n_epoch: int | None = ranged(1, ge=1, null=True)
     val_check_interval: Any = ranged(None, gt=0, null=True)
     log_every_n_steps: int | None = ranged(10, ge=1, null=True)
