@@ -145,10 +145,12 @@ class _View:
     """The artists of one axes (the overview or the zoom) of one method."""
 
     def __init__(self, ax, segments, box, cmap, norm, size: float, line: float, edge_width: float, legend: bool,
-                 known_route: bool):
+                 known_route: bool, nodes: np.ndarray | None = None):
         from matplotlib.collections import LineCollection
 
         ax.add_collection(LineCollection(segments, colors="#c4c4c4", linewidths=edge_width, zorder=1))
+        if nodes is not None:  # every location as a small dot: the steps of a route can be counted
+            ax.scatter(nodes[:, 0], nodes[:, 1], s=size / 5, color="#a0a0a0", linewidths=0, zorder=1)
         ax.set_xlim(box[0][0], box[1][0])
         ax.set_ylim(box[0][1], box[1][1])
         ax.set_aspect("equal")
@@ -166,7 +168,7 @@ class _View:
                                 zorder=6, label="its location")
         if legend:
             handles = [self.truth, self.here, self.walk, self.guess] if known_route else [self.walk, self.guess]
-            ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.85)
+            ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.85, markerscale=0.6)
 
     def update(self, xy, nodes, value, route_so_far, best) -> None:
         order = np.argsort(value, kind="stable")  # the best drawn last, on top
@@ -219,7 +221,7 @@ def draw_route_figure(panels: Sequence[Panel], xy: np.ndarray, graph: RouteGraph
             label = "1 - (running L2 sum - best)\n/ (median - best)"
         overview = _View(axes[row, 0], segments, whole, cmap, norm, overview_size, 1.5, edge_width, False,
                          route is not None)
-        close = _View(axes[row, 1], segments, zoom, cmap, norm, 45.0, 3.0, 1.5, True, route is not None)
+        close = _View(axes[row, 1], segments, zoom, cmap, norm, 45.0, 3.0, 1.5, True, route is not None, xy)
         axes[row, 0].add_patch(Rectangle(zoom[0], *(zoom[1] - zoom[0]), fill=False, ec="black", lw=1.0, ls="--",
                                          zorder=7))
         fig.colorbar(close.dots, ax=axes[row, 1], fraction=0.05, pad=0.02, label=label)
