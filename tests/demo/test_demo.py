@@ -21,9 +21,11 @@ REPO = Path(__file__).resolve().parents[2]
 TINY_CITY = ["world.extent_m=600", "world.test_locations=30", "world.val_locations=20", "world.train_locations=40",
              "world.routes_per_area=12", "world.route_length=12", "views.width=128", "views.height=64",
              "contact_sheet.enabled=false", "workers=1"]
-# The demo experiments, cut to a few batches: the orchestration is under test, not the learning. One loader worker,
-# as at scale=demo: the multirun's workers must be able to start it.
+# The demo experiments, cut to a few batches of narrow models on small inputs (8-channel maps, 64-D embeddings,
+# 32 x 64 panoramas, 32 tiles): the orchestration is under test, not the learning. One loader worker, as at
+# scale=demo: the multirun's workers must be able to start it.
 TINY_TRAINING = ["trainer.max_epochs=1", "+trainer.limit_train_batches=2", "+trainer.limit_val_batches=1",
+                 "model.width=8", "model.embedding_dim=64", "model.panorama_size=[32,64]", "model.tile_size=32",
                  "data.batch_size=4", "data.eval_batch_size=30", "data.num_workers=1", "data.sampling.num_points=32",
                  "callbacks.progress_bar=null", "callbacks.model_summary=null", "+trainer.enable_progress_bar=false"]
 
