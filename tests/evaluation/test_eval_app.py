@@ -284,7 +284,6 @@ def test_the_value_returned_to_sweepers():
     assert optimized_value(payload, "route@3") is None and optimized_value(payload, None) is None
 
 
-@pytest.mark.slow  # ~12 s CPU: an export, both searches and three frames
 def test_the_hmm_search_end_to_end_with_its_picture(checkpoint, prepared_dataset, tmp_path):
     from PIL import Image
 

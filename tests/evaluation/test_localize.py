@@ -173,7 +173,6 @@ def test_localize_bad_input(checkpoint, prepared_dataset, tmp_path, capsys):
     assert "no such file or folder" in _error(capsys, cfg)
 
 
-@pytest.mark.slow  # an export and both searches on a prepared city, four frames
 def test_localize_a_sequence_along_a_route(checkpoint, prepared_dataset, tmp_path):
     """Four of test_riverside's panoramas along one of its routes, given as a list in route order."""
     from PIL import Image
