@@ -205,6 +205,7 @@ def draw_route_figure(panels: Sequence[Panel], xy: np.ndarray, graph: RouteGraph
     pad = 0.03 * float(max(hi - lo)) + step_length
     whole = np.stack([lo - pad, hi + pad])
     zoom = _zoom_box(xy, route, panels, step_length)
+    zoom = np.stack([np.maximum(zoom[0], whole[0]), np.minimum(zoom[1], whole[1])])  # never wider than the area
     aspect = float(np.clip((whole[1][1] - whole[0][1]) / (whole[1][0] - whole[0][0]), 0.5, 1.5))
     fig = Figure(figsize=(11.5, len(panels) * 5.2 * max(aspect, 0.8) + 0.7), dpi=90, layout="constrained")
     axes = fig.subplots(len(panels), 2, squeeze=False)
