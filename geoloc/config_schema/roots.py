@@ -8,6 +8,7 @@ own, which the validation layer calls instead of repeating it here (``DELEGATES`
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -34,8 +35,8 @@ from geoloc.config_schema.training import (
 )
 
 MODEL = {"model": "geoloc.config_schema.delegates:check_model"}
-CHECKPOINT_DATA = ("panorama_size", "tile_size", "modalities", "sampling", "categories", "seed", "tile_extent_m",
-                   "augmentation", "views", "point_heights", "crop_files", "cell_m", "release", "verify_nodes")
+# checkpoint_data: the data keys taken from the checkpoint instead of data.* (any key of the data group)
+CHECKPOINT_DATA = tuple(f.name for f in dataclasses.fields(DataSchema))
 
 
 def required(note: str) -> Any:
