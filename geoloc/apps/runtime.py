@@ -128,7 +128,8 @@ def one_line(error: BaseException) -> str:
     options = re.search(r"Available options in '([^']+)':\s*(.*)", text, re.S)
     found = re.search(r"Could not find '([^']+)'", text)
     if found and options:
-        choices = ", ".join(o.strip() for o in options.group(2).split() if o.strip())
+        listed = options.group(2).split("Config search path")[0]  # Hydra appends where it searched
+        choices = ", ".join(o.strip() for o in listed.split() if o.strip())
         group, _, name = found.group(1).rpartition("/")
         return f"{group}={name}: no such option; {options.group(1)}: {choices}"
     override = re.search(r"Could not override '([^']+)'", text)

@@ -222,3 +222,17 @@ def test_config_time_resolvers_come_with_the_config_location(tmp_path):
                             env={**os.environ, "PYTHONPATH": str(REPO)})
     assert result.returncode == 0, result.stderr[-2000:]
     assert "geoloc.apps" not in result.stdout  # the ground floor alone
+
+
+@pytest.mark.parametrize(("overrides", "line"), [
+    (["model=foo"], "model=foo: no such option; model: add, concat, es, es_pol, pixel_to_point, point_to_pixel, "
+                    "safa, safa_pol"),
+    (["trainer.max_epoch=5"], "trainer.max_epoch: no such key in the config (a new key is added with "
+                              "+trainer.max_epoch=...)"),
+])
+def test_hydras_composition_errors_are_one_line(overrides, line):
+    from geoloc.apps.runtime import one_line
+
+    with _hydra(), pytest.raises(ConfigCompositionException) as refused:
+        compose("summary" if overrides[0].startswith("model") else "train", overrides=overrides)
+    assert one_line(refused.value) == line
