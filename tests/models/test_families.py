@@ -185,7 +185,8 @@ def test_meaningless_values_fail_with_the_keys(cfg_factory, overrides, message):
          r"model=pixel_to_point \(PixelToPointModel\) takes no key model.polar; TwoDModel takes it$"),
         (["model=safa_pol", "+model.upsampel=true"], r"takes no key model.upsampel; its keys: .*aggregation"),
         (["model=pixel_to_point", "+model.point_encoder.kk=4"],
-         r"^model=pixel_to_point: model.point_encoder \(DGCNN\) takes no key kk; its keys: k, edge_widths, embedding_channels"),
+         r"^model=pixel_to_point: model.point_encoder \(DGCNN\) takes no key kk; "
+         r"its keys: k, edge_widths, embedding_channels"),
         (["model=pixel_to_point", "~model/point_encoder"],
          r"^model=pixel_to_point \(PixelToPointModel\) needs model.point_encoder \(choose one"),
         (["model=safa_pol", "model.width=abc"], r"^model=safa_pol: model.width='abc' must be int or null$"),
