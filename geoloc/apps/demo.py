@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import platform
 import signal
@@ -190,7 +191,13 @@ def epoch_line(run_dir: Path, epochs: Any) -> str:
     done = epochs_done(run_dir)
     text = ", ".join(f"{v:.1f}" for v in done) + " %" if done else "none logged"
     fitted = read_json(run_dir / "time_budget.json")  # callbacks.time_budget's decision, when it cut the epochs
-    if fitted and int(fitted.get("epochs", 0)) < int(fitted.get("asked_epochs", 0)):
+    if fitted and fitted.get("schedule") == "step" and int(fitted["steps"]) < int(fitted["asked_steps"]):
+        per_epoch = int(fitted["asked_steps"]) // max(1, int(fitted["asked_epochs"]))
+        text += (f" ({fitted['steps']} of {fitted['asked_steps']} steps, {fitted['epochs']:g} of "
+                 f"{fitted['asked_epochs']} epochs: one cosine over the steps that fit the time limit, measured as it "
+                 f"trained: {fitted['step_s']:g} s a step, {fitted['boundary_s'] or 0:g} s an epoch's validation)")
+        epochs = math.ceil(int(fitted["steps"]) / max(1, per_epoch))  # a validation per epoch begun
+    elif fitted and int(fitted.get("epochs", 0)) < int(fitted.get("asked_epochs", 0)):
         text += (f" ({fitted['epochs']} of {fitted['asked_epochs']} epochs: epoch 0 took "
                  f"{fitted['first_epoch_s']:.0f} s and {fitted['time_left_s']:.0f} s were left, so the epochs and the "
                  "cosine schedule were fitted to the time limit)")

@@ -91,6 +91,9 @@ class GeolocLightningModule(L.LightningModule):
         from geoloc.evaluation.route_method import RouteMethod
 
         self.route_method = RouteMethod.from_config(self.evaluation["route"])  # a bad key fails now, not after fit
+        # Set by callbacks.time_budget (schedule=step) before each step: the rate's multiplier along its cosine;
+        # while set, the epoch scheduler stands still (the callback owns the schedule).
+        self.lr_factor: float | None = None
         # Set by geoloc-train / geoloc-eval before testing (not hyper-parameters: they say where, not what).
         self.results_dir: Path | None = None
         self.run_info: dict[str, Any] = {"config_name": None, "ckpt_path": None}
@@ -146,7 +149,7 @@ class GeolocLightningModule(L.LightningModule):
     def _catch_up_scheduler(self) -> None:
         # the schedule is a function of the epoch: after a resume from any point it is where it belongs
         scheduler = self.lr_schedulers()
-        if scheduler is not None:
+        if scheduler is not None and self.lr_factor is None:
             while scheduler.last_epoch < self.warmup.schedule_epoch(self.current_epoch):
                 scheduler.step()
 
@@ -160,6 +163,8 @@ class GeolocLightningModule(L.LightningModule):
         self.manual_backward(terms["loss"])
         factor = (self.warmup.factor(self.current_epoch, batch_idx, self.trainer.num_training_batches)
                   if self.warmup.enabled else 1.0)
+        if self.lr_factor is not None:
+            factor *= self.lr_factor
         with scaled_lr(optimizer.optimizer, factor):  # the warm-up's factor, for this step only
             if is_sharpness_aware(optimizer.optimizer):
                 def perturbed_pass() -> Tensor:
@@ -183,6 +188,8 @@ class GeolocLightningModule(L.LightningModule):
 
     def on_train_epoch_end(self) -> None:
         scheduler = self.lr_schedulers()
+        if self.lr_factor is not None:
+            return  # a per-step schedule (callbacks.time_budget) in charge
         if scheduler is not None and scheduler.last_epoch < self.warmup.schedule_epoch(self.current_epoch + 1):
             scheduler.step()
 
