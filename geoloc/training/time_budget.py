@@ -181,7 +181,9 @@ class TimeBudgetSchedule(L.Callback):
             return asked if asked is not None else self.steps_done + 1
         boundary = self.boundary_s if self.boundary_s is not None else self.reserve * limit
         fit = self.steps_done + steps_that_fit(left * self.margin, step_s, boundary, batch_idx, per_epoch)
-        return max(self.steps_done + 1, min(fit, asked) if asked is not None else fit)
+        # trainer.min_epochs (1 in conf/trainer/default.yaml) outranks the limit: Lightning does not stop before
+        at_least = int(trainer.fit_loop.min_epochs or 0) * per_epoch
+        return max(self.steps_done + 1, at_least, min(fit, asked) if asked is not None else fit)
 
     def on_train_batch_start(self, trainer: L.Trainer, pl_module: L.LightningModule, batch: Any,
                              batch_idx: int) -> None:

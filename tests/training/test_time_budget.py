@@ -141,7 +141,8 @@ class Factors(L.Callback):
             self.validations += 1
 
 
-def fit_steps(tmp_path, limit_s: float | None, step_s: float, asked: int = 10, batches: int = 4):
+def fit_steps(tmp_path, limit_s: float | None, step_s: float, asked: int = 10, batches: int = 4,
+              min_epochs: int | None = None):
     clock = SteadyClock(step_s)
     callbacks = [TimeBudgetSchedule(schedule="step", clock=clock)]
     if limit_s is not None:
@@ -149,10 +150,10 @@ def fit_steps(tmp_path, limit_s: float | None, step_s: float, asked: int = 10, b
         timer.time_remaining = lambda stage=None: limit_s - clock.now  # the fake clock's time left
         callbacks.append(timer)
     factors = Factors()
-    trainer = L.Trainer(max_epochs=asked, limit_train_batches=batches, limit_val_batches=1, num_sanity_val_steps=0,
-                        accelerator="cpu", devices=1, logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False, default_root_dir=tmp_path,
-                        callbacks=[*callbacks, factors])
+    trainer = L.Trainer(max_epochs=asked, min_epochs=min_epochs, limit_train_batches=batches, limit_val_batches=1,
+                        num_sanity_val_steps=0, accelerator="cpu", devices=1, logger=False,
+                        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
+                        default_root_dir=tmp_path, callbacks=[*callbacks, factors])
     trainer.fit(module(), datamodule=TinyDataModule(seed=0))
     return trainer, factors, callbacks[0]
 
@@ -178,6 +179,15 @@ def test_a_step_schedule_that_fits_keeps_every_step_asked(tmp_path):
     trainer, seen, budget = fit_steps(tmp_path, limit_s=1000.0, step_s=1.0, asked=3)
     assert budget.steps_done == 12 and trainer.current_epoch == 3
     assert seen.factors[-1] == pytest.approx(cosine_factor(11 / 12))  # one cosine over the 12 steps asked
+
+
+def test_a_step_schedule_spans_at_least_trainer_min_epochs(tmp_path):
+    # 3 steps fit into 35 s, but min_epochs=1 makes Lightning train the whole first epoch of 4: the cosine spans it
+    trainer, seen, budget = fit_steps(tmp_path, limit_s=35.0, step_s=10.0, min_epochs=1)
+    assert budget.steps_done == 4 and seen.validations == 1
+    assert seen.factors[-1] == pytest.approx(cosine_factor(3 / 4))
+    _, _, unbound = fit_steps(tmp_path / "free", limit_s=35.0, step_s=10.0)  # without it: 3 steps, mid-epoch
+    assert unbound.steps_done == 3
 
 
 def test_a_step_schedule_without_a_limit_leaves_the_epoch_schedule_alone(tmp_path):
