@@ -41,6 +41,22 @@ def compose_config(
     return cfg
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """Byte-compile geoloc/ and tests/ once, before any test (in the xdist controller, before its workers start).
+
+    Under PYTHONDONTWRITEBYTECODE (set on this machine and in CI) no import writes a .pyc, so every worker and every
+    ``python -m geoloc.apps.<app>`` a test starts (a few hundred in a run, with their loky, DDP and submitit
+    children) compiled geoloc's modules again: 0.8 s CPU for the package. Python reads existing caches under that
+    variable, and recompiles (in memory) a module whose source changed since, so the caches cannot be stale.
+    """
+    if hasattr(config, "workerinput"):  # an xdist worker: the controller has compiled already
+        return
+    import compileall
+
+    for folder in ("geoloc", "tests"):
+        compileall.compile_dir(REPO / folder, quiet=2, workers=1)
+
+
 @pytest.fixture(autouse=True)
 def one_torch_thread():
     """One intra-op thread in every test: on a shared 2-core machine torch's thread pool spins, and tiny ops ran
