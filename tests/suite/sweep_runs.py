@@ -35,6 +35,19 @@ def run_app(app: str, *overrides: str, timeout: int = 600) -> subprocess.Complet
     return done
 
 
+def run_report(sweep_dir: Path, tmp_path: Path) -> Path:
+    """geoloc-report on a sweep folder, in this process (``geoloc-report <folder> print=false``: its report.md).
+
+    In process: a report subprocess starts an interpreter and imports Hydra, the schemas and matplotlib again
+    (2.4 s CPU of imports on the loaded development VM) for a few files' work; the command line's own form (the
+    bare folder, exit status, one-line errors) is tested in test_report.py.
+    """
+    from geoloc.apps.report import report
+    from tests.conftest import compose_config
+
+    return report(compose_config("report", [f"sweep_dir={sweep_dir}", "print=false"], output_dir=tmp_path))
+
+
 def sweep_rows(name: str) -> list[str]:
     """The experiment files a sweep file runs, in its order (read from the file itself)."""
     from omegaconf import OmegaConf

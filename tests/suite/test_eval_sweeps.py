@@ -7,7 +7,7 @@ import json
 import pytest
 from omegaconf import OmegaConf
 
-from tests.suite.sweep_runs import ONE_AREA, TINY, run_app, sweep_rows
+from tests.suite.sweep_runs import ONE_AREA, TINY, run_app, run_report, sweep_rows
 
 pytestmark = pytest.mark.slow
 
@@ -43,7 +43,7 @@ def test_embedding_dim_sweep_evaluates_one_checkpoint_at_each_size(checkpoint, p
     # every size's recall is the one geoloc-eval computed for that PCA in the first job's full listing
     listing = areas[0]["retrieval"]
     assert areas[0]["recall@1"] == listing["pca16"]["recall@1"] and areas[4]["recall@1"] == listing["full"]["recall@1"]
-    run_app("report", str(folder), "print=false")
+    run_report(folder, tmp_path)
     text = (folder / "report" / "report.md").read_text()
     paper_us = ("63.68", "77.30", "81.84", "82.96", "83.10")  # Table dimension, Union Square
     for label, area, paper in zip(("16", "32", "64", "128", "4096"), areas, paper_us, strict=True):
@@ -56,7 +56,7 @@ def test_culling_sweep_searches_routes_with_and_without_culling(checkpoint, prep
     assert [a["culling"] for a in areas] == [50.0, None, 50.0, None]
     assert [a["route_method"] for a in areas] == ["paper", "paper", "hmm", "hmm"]
     assert all(len(a["route_accuracy"]) == a["route_length"] for a in areas)
-    run_app("report", str(folder), "print=false")
+    run_report(folder, tmp_path)
     report = folder / "report"
     assert (report / "culling_test_grid.png").stat().st_size > 10_000
     text = (report / "report.md").read_text()

@@ -15,7 +15,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from tests.suite.paper_rows import DELTAS, MODELS
-from tests.suite.sweep_runs import EXPERIMENTS, ONE_AREA, QUICK_COMPLEXITY, TINY, run_app, sweep_rows
+from tests.suite.sweep_runs import EXPERIMENTS, ONE_AREA, QUICK_COMPLEXITY, TINY, run_app, run_report, sweep_rows
 
 pytestmark = pytest.mark.slow
 
@@ -74,7 +74,7 @@ def test_single_vs_multi_sweep_and_its_report(prepared_dataset, tmp_path):
     """The figure sweep on all three test areas, then geoloc-report on its folder: table, CSV and figures."""
     folder = run_sweep("single_vs_multi", prepared_dataset, tmp_path)
     jobs = check_jobs(folder, "single_vs_multi", {"test_grid", "test_irregular", "test_riverside"})
-    run_app("report", str(folder), "print=false")
+    run_report(folder, tmp_path)
     report = folder / "report"
     text = (report / "report.md").read_text()
     assert "| Variant | test_riverside (Hudson River) | paper | test_irregular (Wall Street) | paper | " \
@@ -104,7 +104,7 @@ def test_a_failing_row_is_recorded_the_others_run_and_the_report_lists_it(prepar
     [failed] = folder.glob("0_add,*")
     [finished] = folder.glob("1_pixel_to_point_upsampled,*")
     assert not (failed / "metrics.json").exists() and (finished / "metrics.json").is_file()
-    run_app("report", str(folder), "print=false")
+    run_report(folder, tmp_path)
     text = (folder / "report" / "report.md").read_text()
     assert "2 jobs: 1 finished, 1 failed, 0 missing" in text
     assert "- job 0, Add: **failed**: geoloc-train: error: model=add (GlobalFusionModel) takes no key " \
