@@ -5,8 +5,10 @@ from __future__ import annotations
 import lightning as L
 import pytest
 
+from geoloc.apps.train import train
 from geoloc.training.checkpoints import load_checkpoint
 from geoloc.training.module import GeolocLightningModule
+from tests.conftest import compose_config
 from tests.training.runs import TINY_RUN, areas, run_train
 
 
@@ -19,9 +21,11 @@ def test_ddp_metrics_equal_single_process(tiny_generated, tmp_path, cfg_factory)
                      "optimizer=asam", "loss.gather_distributed=true", "loss.neighbour_radius_m=10")
     assert "MEMBER: 2/2" in done.stderr  # really two processes
     best = ddp / "checkpoints" / "best.ckpt"
-    single = tmp_path / "single"
-    run_train(single, tiny_generated, "train=false", f"ckpt_path={best}")
-    assert areas(single) == areas(ddp)
+    # the same checkpoint tested by one process: geoloc-train's task in this one (its command line is DDP's above)
+    single = compose_config("train", [*TINY_RUN, f"dataset_dir={tiny_generated}", "train=false", f"ckpt_path={best}"],
+                            output_dir=tmp_path / "single")
+    train(single)
+    assert areas(tmp_path / "single" / "run") == areas(ddp)
     assert all(m["num_queries"] == 39 and len(m["route_accuracy"]) == 10 for m in areas(ddp).values())
 
     # validation: the DDP run's val/recall@1 (kept by the best checkpoint) against one process on the same weights
