@@ -105,19 +105,20 @@ def published(folder: Path, model: str, repeats: int, no_culling: bool) -> None:
 
 
 def published_hmm(folder: Path, repeats: int) -> None:
-    """The HMM search (config temperature, 50 % culling) against the paper's on each published file: accuracy at
-    steps 1, 3, 5, 10, 20, 40, the mean over steps 3-10, and wall / CPU seconds of both in this process."""
+    """The HMM search (the config's temperature and Sinkhorn iterations, 50 % culling) against the paper's on each
+    published file: accuracy at steps 1, 3, 5, 10, 20, 40, the mean over steps 3-10, and wall / CPU seconds of both
+    in this process."""
     from geoloc.evaluation.route_hmm import hmm_route_localization
     from geoloc.evaluation.route_method import HMMSettings
 
     steps = [1, 3, 5, 10, 20, 40]
-    temperature = HMMSettings().temperature
+    temperature, sinkhorn = HMMSettings().temperature, HMMSettings().sinkhorn
     for model in ("2d", "2dsafapolar", "dgcnn2to3"):
         f = read_embeddings(folder / f"unionsquare5k_{model}.npz")
         args = (f.map_embeddings, f.query_embeddings, f.neighbor_ptr, f.neighbor_idx, f.test_routes)
         paper, p_wall, p_cpu = timed(lambda a=args: route_localization(*a, culling=50), repeats)
-        hmm, h_wall, h_cpu = timed(lambda a=args: hmm_route_localization(*a, temperature=temperature, culling=50),
-                                   repeats)
+        hmm, h_wall, h_cpu = timed(lambda a=args: hmm_route_localization(*a, temperature=temperature, culling=50,
+                                                                         sinkhorn=sinkhorn), repeats)
         for name, r, wall, cpu in (("paper", paper, p_wall, p_cpu), ("hmm", hmm, h_wall, h_cpu)):
             acc = r.accuracy
             print(f"| {model} | {name} | " + " | ".join(f"{acc[s - 1]:.1f}" for s in steps)

@@ -1,7 +1,7 @@
 """Route accuracy by step, the HMM search against the paper's, on the authors' published Union Square files.
 
     .venv/bin/python benchmarks/routes_hmm_vs_paper.py [--published ../shared/reference/published-routes]
-        [--out docs/figures/routes_hmm_vs_paper.png] [--temperature 0.11] [--culling 50]
+        [--out docs/figures/routes_hmm_vs_paper.png] [--temperature 0.11] [--sinkhorn 1] [--culling 50]
 
 One panel per file (2d, 2dsafapolar, dgcnn2to3): route top-1 accuracy (%) at steps 1-40 over the 500
 published routes, the paper's search (checked against the file's own ranking_culling<c>) and the HMM
@@ -25,7 +25,7 @@ REPO = Path(__file__).resolve().parents[1]
 MODELS = {"2d": "2-D (ES)", "2dsafapolar": "2-D (SAFA-Pol)", "dgcnn2to3": "2.5D (DGCNN pixel-to-point)"}
 
 
-def accuracies(path: Path, temperature: float, culling: float) -> tuple[np.ndarray, np.ndarray]:
+def accuracies(path: Path, temperature: float, culling: float, sinkhorn: int) -> tuple[np.ndarray, np.ndarray]:
     """(paper (T,), hmm (T,)) route accuracy in % on the file's routes; the paper's equals the published ranking."""
     f = read_embeddings(path)
     arrays = (f.map_embeddings, f.query_embeddings, f.neighbor_ptr, f.neighbor_idx, f.test_routes)
@@ -33,7 +33,7 @@ def accuracies(path: Path, temperature: float, culling: float) -> tuple[np.ndarr
     published = f.rankings.get(f"culling{culling:g}")
     if published is not None and not np.array_equal(paper.success, published.astype(bool)):
         raise SystemExit(f"{path}: the paper's search differs from the published ranking_culling{culling:g}")
-    method = RouteMethod(method="hmm", hmm=HMMSettings(temperature=temperature, culling=culling))
+    method = RouteMethod(method="hmm", hmm=HMMSettings(temperature=temperature, culling=culling, sinkhorn=sinkhorn))
     hmm = localize_routes(*arrays, method=method)
     return paper.accuracy, hmm.accuracy
 
@@ -42,7 +42,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--published", type=Path, default=REPO.parent / "shared" / "reference" / "published-routes")
     parser.add_argument("--out", type=Path, default=REPO / "docs" / "figures" / "routes_hmm_vs_paper.png")
-    parser.add_argument("--temperature", type=float, default=0.11)
+    parser.add_argument("--temperature", type=float, default=HMMSettings().temperature)
+    parser.add_argument("--sinkhorn", type=int, default=HMMSettings().sinkhorn)
     parser.add_argument("--culling", type=float, default=50.0)
     args = parser.parse_args()
 
@@ -51,12 +52,13 @@ def main() -> None:
     print("| file | method | step 1 | 3 | 5 | 10 | 20 | 40 | 3-10 |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for col, (name, title) in enumerate(MODELS.items()):
-        paper, hmm = accuracies(args.published / f"unionsquare5k_{name}.npz", args.temperature, args.culling)
+        paper, hmm = accuracies(args.published / f"unionsquare5k_{name}.npz", args.temperature, args.culling,
+                                args.sinkhorn)
         steps = np.arange(1, len(paper) + 1)
         top = fig.add_subplot(grid[0, col])
         top.plot(steps, paper, color="tab:gray", ls="--", lw=2, label=f"paper's search ({args.culling:g} % culling)")
-        top.plot(steps, hmm, color="tab:red", lw=2, label=f"HMM filter (T {args.temperature:g}, "
-                                                           f"{args.culling:g} % culling)")
+        top.plot(steps, hmm, color="tab:red", lw=2, label=f"HMM filter (T {args.temperature:g}, Sinkhorn "
+                                                           f"{args.sinkhorn}, {args.culling:g} % culling)")
         top.set_title(f"{name}: {title}", fontsize=11)
         top.set_ylim(30, 101)
         top.set_xlim(0.4, len(steps) + 0.6)

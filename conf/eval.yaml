@@ -70,13 +70,16 @@ evaluation:
   # graph, reported as the variant `hmm` beside the paper's). hmm.temperature is in units of the area's median
   # distance from a map to its nearest query; 0.11 maximises the routes' evidence, no labels read (fitted by
   # `geoloc-routes calibrate=true` on the published Union Square files: 0.113 / 0.108 / 0.107). window: states
-  # are the last `window` nodes (null: overlap); culling: % of windows kept per step (null: none).
+  # are the last `window` nodes (null: overlap); culling: % of windows kept per step (null: none). sinkhorn:
+  # balancing iterations of the emission kernel after the inverted softmax (0: none); 1 chosen without labels:
+  # it raises the routes' mean log evidence on all three published files (docs/performance.md).
   route:
     method: paper
     hmm:
       temperature: 0.11
       window: null
       culling: 50.0
+      sinkhorn: 1
   recall_ks: [1, 5, 10]
   # top-percent recall: k = ceil(N * percent / 100) (1 % of 5,000 maps is 50)
   percent: 1.0

@@ -31,12 +31,15 @@ overlap: 5
 # the paper: a forward filter over windows of the street graph). hmm.temperature is in units of the area's
 # median distance from a map to its nearest query; 0.11 maximises the routes' evidence without labels
 # (calibrate=true on the published Union Square files: 0.113 / 0.108 / 0.107). window: states are the last
-# `window` nodes (null: overlap); culling: % of windows kept per step (null: none).
+# `window` nodes (null: overlap); culling: % of windows kept per step (null: none). sinkhorn: balancing
+# iterations of the emission kernel after the inverted softmax (0: none); 1 chosen without labels: it raises
+# the routes' mean log evidence on all three published files (docs/performance.md).
 method: paper
 hmm:
   temperature: 0.11
   window: null
   culling: 50.0
+  sinkhorn: 1
 # Fit hmm.temperature on this file's routes instead (no labels read): writes calibration.json, prints the value.
 calibrate: false
 # PCA to this many dimensions, fitted on the file's map embeddings (null: as stored; published files are 16-D).

@@ -104,6 +104,7 @@ evaluation:
       temperature: 0.11
       window: null
       culling: 50.0
+      sinkhorn: 1
   recall_ks: [1, 5, 10]
   export_embeddings: true
 

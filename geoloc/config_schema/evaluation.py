@@ -22,6 +22,7 @@ class HmmSchema:
     temperature: float = ranged(0.11, gt=0)
     window: int | None = ranged(None, ge=1, null=True)
     culling: float | None = ranged(50.0, gt=0, le=100, null=True)
+    sinkhorn: int = ranged(1, ge=0)
 
 
 @dataclass

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from geoloc.evaluation.embeddings import EmbeddingFile
-from geoloc.evaluation.route_hmm import Emission, hmm_route_localization
+from geoloc.evaluation.route_hmm import DEFAULT_SINKHORN, Emission, hmm_route_localization
 
 log = logging.getLogger(__name__)
 
@@ -45,23 +45,24 @@ class Calibration:
 
 def mean_log_evidence(file: EmbeddingFile, temperature: float, *, routes: np.ndarray | None = None,
                       culling: float | None = 50.0, min_candidates: int = 100, overlap: int = 5,
-                      scale: float | None = None) -> float:
+                      scale: float | None = None, sinkhorn: int = DEFAULT_SINKHORN) -> float:
     """Mean over routes of log p(route's queries) under the HMM at ``temperature`` (no label is read)."""
     result = hmm_route_localization(file.map_embeddings, file.query_embeddings, file.neighbor_ptr, file.neighbor_idx,
                                     file.test_routes if routes is None else routes, temperature=temperature,
-                                    culling=culling, min_candidates=min_candidates, overlap=overlap, scale=scale)
+                                    culling=culling, min_candidates=min_candidates, overlap=overlap, scale=scale,
+                                    sinkhorn=sinkhorn)
     return float(np.mean(result.log_evidence))
 
 
 def fit_temperature(file: EmbeddingFile, *, routes: np.ndarray | None = None, culling: float | None = 50.0,
-                    min_candidates: int = 100, overlap: int = 5) -> Calibration:
+                    min_candidates: int = 100, overlap: int = 5, sinkhorn: int = DEFAULT_SINKHORN) -> Calibration:
     """The temperature in [LOWEST, HIGHEST] that maximises ``mean_log_evidence`` on ``file``'s routes."""
     scale = Emission(file.map_embeddings, file.query_embeddings, 1.0).scale
     tried: list[tuple[float, float]] = []
 
     def loss(log_t: float) -> float:
         value = mean_log_evidence(file, math.exp(log_t), routes=routes, culling=culling,
-                                  min_candidates=min_candidates, overlap=overlap, scale=scale)
+                                  min_candidates=min_candidates, overlap=overlap, scale=scale, sinkhorn=sinkhorn)
         tried.append((math.exp(log_t), value))
         log.info("temperature %.4f: mean log evidence %.3f per route", math.exp(log_t), value)
         return -value if np.isfinite(value) else math.inf

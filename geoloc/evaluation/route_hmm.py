@@ -42,6 +42,9 @@ from geoloc.evaluation.route_localization import RouteLocalization, check_cullin
 # The calibrated temperature (evaluation.route.hmm.temperature in conf/*.yaml): fitted by maximum evidence,
 # without labels (docs/performance.md, "Route localisation beyond the paper").
 DEFAULT_TEMPERATURE = 0.11
+# Sinkhorn iterations of the emission kernel (evaluation.route.hmm.sinkhorn): one lifts the routes' mean log
+# evidence on every published file (label-free; docs/performance.md).
+DEFAULT_SINKHORN = 1
 # Maps that measure the emission scale (evenly spaced ids): the median of 1,024 distances is steady to ~1 %.
 SCALE_MAPS = 1024
 
@@ -114,12 +117,17 @@ class Emission:
     """log p(q | n) for queries (K, D) and maps (K, D): for each map a softmax over all K queries.
 
     ``scale``: the median distance from a map to its nearest query (nearest other, where one equals it);
-    ``temperature``: T in embedding units.
+    ``temperature``: T in embedding units; ``sinkhorn``: iterations of Sinkhorn's balancing after the
+    inverted softmax (0: none): p(q | n) = exp(-d(q, m_n) / T + u_q) / Z_n, with the query weights u (K,)
+    chosen so that every query's kernel sums to one over the maps, then the Z_n renormalised over queries
+    (each area has one query per map: the balanced kernel is the doubly stochastic one). u_q is constant
+    within a step, so it moves the evidence, not the posterior's shape.
     The per-map normalisers (and the scale) come from float32 BLAS blocks; the emissions themselves are
     float64 through ``geoloc.evaluation.distances`` (the same bits in a block and in pairs).
     """
 
-    def __init__(self, maps: np.ndarray, queries: np.ndarray, temperature: float, scale: float | None = None):
+    def __init__(self, maps: np.ndarray, queries: np.ndarray, temperature: float, scale: float | None = None,
+                 sinkhorn: int = 0):
         self.maps, self.queries, self.map_t = rows(maps), rows(queries), transposed(maps)
         if scale is None:  # evenly spaced maps (at most SCALE_MAPS) say it as well as all of them
             some = np.unique(np.linspace(0, len(maps) - 1, min(len(maps), SCALE_MAPS)).astype(np.int64))
@@ -138,21 +146,52 @@ class Emission:
             return np.log(np.exp(logits, out=logits).sum(axis=axis, dtype=np.float64)) + shift
 
         self.log_norm = _squared_blocks(self.maps, self.queries, log_sum_exp)  # (K,) log Z_n
+        self.query_weight = None  # (K,) u_q, with sinkhorn > 0
+
+        def weighted_log_sum_exp(weights: np.ndarray):
+            weights = weights.astype(np.float32)
+
+            def reduce(squared: np.ndarray, axis: int) -> np.ndarray:
+                logits = np.sqrt(squared, out=squared)
+                logits *= factor
+                logits += weights
+                shift = logits.max(axis=axis)
+                logits -= shift[:, None]
+                return np.log(np.exp(logits, out=logits).sum(axis=axis, dtype=np.float64)) + shift
+            return reduce
+
+        for _ in range(sinkhorn):  # one pass over queries (u), one over maps (Z)
+            self.query_weight = -_squared_blocks(self.queries, self.maps, weighted_log_sum_exp(-self.log_norm))
+            self.log_norm = _squared_blocks(self.maps, self.queries, weighted_log_sum_exp(self.query_weight))
 
     def block(self, query_ids: np.ndarray) -> np.ndarray:
-        """(R, K) log p(q | n) of the queries ``query_ids`` (R,) at every node."""
+        """(R, K) log p(q | n) - u_q of the queries ``query_ids`` (R,) at every node (u_q: ``weight``)."""
         return self.vectors(self.queries[query_ids])
 
     def vectors(self, queries: np.ndarray) -> np.ndarray:
-        """(R, K) log p(q | n) of query embeddings (R, D) at every node (normalised over the area's queries)."""
+        """(R, K) log p(q | n) - u_q of query embeddings (R, D) at every node (normalised over the area's queries).
+
+        The query's weight u_q is left out: constant within a step, it changes the evidence, not the posterior,
+        so a query sequence is filtered with the same bits as the area's queries at the same places."""
         out = l2_matrix(self.map_t, queries)
         out *= -1.0 / self.temperature
         out -= self.log_norm
         return out
 
     def pairs(self, query_ids: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-        """(N,) log p(q | n) of given (query, node) pairs, equal to the matching entries of ``block``."""
+        """(N,) log p(q | n) - u_q of given (query, node) pairs, equal to the matching entries of ``block``."""
         return l2_pairs(self.maps, nodes, self.queries, query_ids) * (-1.0 / self.temperature) - self.log_norm[nodes]
+
+    def weight(self, query_ids: np.ndarray) -> np.ndarray:
+        """(R,) u_q of the area's queries ``query_ids`` (zeros without Sinkhorn)."""
+        return np.zeros(len(query_ids)) if self.query_weight is None else self.query_weight[query_ids]
+
+    def sequence_weight(self, logits: np.ndarray) -> np.ndarray:
+        """(R,) u_q of queries not in the area, from their ``vectors`` (R, K): what balances each over the maps."""
+        if self.query_weight is None:
+            return np.zeros(len(logits))
+        shift = logits.max(axis=1)
+        return -(np.log(np.exp(logits - shift[:, None]).sum(axis=1)) + shift)
 
 
 def _positive_min(squared: np.ndarray, axis: int) -> np.ndarray:
@@ -175,10 +214,12 @@ def _squared_blocks(maps: np.ndarray, queries: np.ndarray, reduce, rows_per_bloc
     return out
 
 
-def check_hmm(temperature: float, window: int | None, overlap: int) -> int:
+def check_hmm(temperature: float, window: int | None, overlap: int, sinkhorn: int = 0) -> int:
     """Validate the HMM parameters; returns the window length (InputError naming the parameter at fault)."""
     if isinstance(temperature, bool) or not isinstance(temperature, int | float) or not temperature > 0:
         raise InputError(f"hmm.temperature must be a positive number, got {temperature!r}")
+    if isinstance(sinkhorn, bool) or not isinstance(sinkhorn, int) or sinkhorn < 0:
+        raise InputError(f"hmm.sinkhorn must be a non-negative integer (balancing iterations), got {sinkhorn!r}")
     window = overlap if window is None else window
     if isinstance(window, bool) or not isinstance(window, int) or window < overlap:
         raise InputError(f"hmm.window must be an integer >= overlap ({overlap}) or null, got {window!r}")
@@ -198,6 +239,7 @@ def hmm_route_localization(
     min_candidates: int = 100,
     overlap: int = 5,
     scale: float | None = None,
+    sinkhorn: int = DEFAULT_SINKHORN,
     progress: bool = False,
     dense_fraction: float = 0.25,
 ) -> HMMRouteLocalization:
@@ -206,11 +248,13 @@ def hmm_route_localization(
     map_embeddings, query_embeddings: (K, D); neighbor_ptr (K + 1,), neighbor_idx (E,): the directed
     street graph; routes (R, T); temperature: in units of ``scale`` (None: the median distance from a
     map to its nearest query); window: states are the last ``window`` nodes (None: ``overlap``);
+    sinkhorn: balancing iterations of the emission kernel (``Emission``; 0: the inverted softmax alone);
     culling: percentage of windows kept per step (None: none); dense_fraction: the filter goes flat
     once fewer than this share of the (routes x windows) matrix are candidates (0: never).
     """
     culling, emission, chain, routes = _prepare(map_embeddings, query_embeddings, neighbor_ptr, neighbor_idx, routes,
-                                                temperature, window, culling, min_candidates, overlap, scale)
+                                                temperature, window, culling, min_candidates, overlap, scale,
+                                                sinkhorn)
     out = _Outcome(routes, overlap, len(emission.maps))
     bar = tqdm(total=routes.shape[1], desc="hmm route search", unit="step", disable=not progress, leave=False)
     with bar:
@@ -234,7 +278,8 @@ def hmm_route_localization(
 def filter_route(map_embeddings: np.ndarray, query_embeddings: np.ndarray, neighbor_ptr: np.ndarray,
                  neighbor_idx: np.ndarray, route: np.ndarray | None = None, *, sequence: np.ndarray | None = None,
                  temperature: float = DEFAULT_TEMPERATURE, window: int | None = None, culling: float | None = None,
-                 min_candidates: int = 100, overlap: int = 5, scale: float | None = None):
+                 min_candidates: int = 100, overlap: int = 5, scale: float | None = None,
+                 sinkhorn: int = DEFAULT_SINKHORN):
     """The filter along one route, step by step (for pictures): yields the candidate windows' walks (n, w)
     and their probabilities (n,) after each step, as ``hmm_route_localization`` holds them.
 
@@ -246,7 +291,8 @@ def filter_route(map_embeddings: np.ndarray, query_embeddings: np.ndarray, neigh
         raise InputError("filter_route: give either a route (T,) of node ids or a query sequence (T, D)")
     routes = None if route is None else np.asarray(route)[None, :]
     culling, emission, chain, routes = _prepare(map_embeddings, query_embeddings, neighbor_ptr, neighbor_idx,
-                                                routes, temperature, window, culling, min_candidates, overlap, scale)
+                                                routes, temperature, window, culling, min_candidates, overlap, scale,
+                                                sinkhorn)
     if sequence is not None:
         sequence = rows(sequence)
         if sequence.ndim != 2 or sequence.shape[1] != emission.maps.shape[1] or not np.isfinite(sequence).all():
@@ -266,17 +312,17 @@ def filter_route(map_embeddings: np.ndarray, query_embeddings: np.ndarray, neigh
 
 
 def _prepare(map_embeddings, query_embeddings, neighbor_ptr, neighbor_idx, routes, temperature, window, culling,
-             min_candidates, overlap, scale):
+             min_candidates, overlap, scale, sinkhorn):
     """Validated parameters, the emission model, the window chain and the routes (R, T) int64."""
     culling = check_culling(culling, min_candidates, overlap)
-    window = check_hmm(temperature, window, overlap)
+    window = check_hmm(temperature, window, overlap, sinkhorn)
     maps, queries = np.asarray(map_embeddings), np.asarray(query_embeddings)
     if maps.ndim != 2 or queries.shape != maps.shape or not (np.isfinite(maps).all() and np.isfinite(queries).all()):
         raise InputError(f"map_embeddings {maps.shape} and query_embeddings {queries.shape} must be finite (K, D) "
                          "arrays of the same shape")
     graph = check_graph(neighbor_ptr, neighbor_idx, len(maps))
     routes = None if routes is None else check_routes(routes, graph)
-    return culling, Emission(maps, queries, temperature, scale), WindowChain(graph, window), routes
+    return culling, Emission(maps, queries, temperature, scale, sinkhorn), WindowChain(graph, window), routes
 
 
 class _Outcome:
@@ -309,15 +355,18 @@ def _dense_step(chain: WindowChain, emission: Emission, routes, step: int, alpha
                 block: np.ndarray | None = None) -> np.ndarray:
     """alpha (R, S_step) after ``step``: the transition, the emission, renormalised (evidence added to ``out``).
 
-    block: (R, K) log emissions of the step's queries (None: those of ``routes[:, step]``)."""
-    block = emission.block(routes[:, step]) if block is None else block
+    block: (R, K) log emissions (less u_q) of the step's queries (None: those of ``routes[:, step]``)."""
+    if block is None:
+        block, weight = emission.block(routes[:, step]), emission.weight(routes[:, step])
+    else:
+        weight = emission.sequence_weight(block)
     log_e = np.take(block, chain.last[chain.level(step)], axis=1)
     shift = log_e.max(axis=1)
     new = np.exp(log_e - shift[:, None])
     if step > 0:
         new *= (chain.into[chain.transition(step)] @ alpha.T).T
     total = new.sum(axis=1)
-    out.add_evidence(total, shift)
+    out.add_evidence(total, shift + weight)
     new /= np.where(total > 0, total, 1.0)[:, None]
     return new
 
@@ -351,7 +400,7 @@ def _flat_filter(chain: WindowChain, emission: Emission, routes, first_step: int
         prob *= np.exp(log_e - np.repeat(shift, np.diff(np.r_[starts, len(route)])))
         total = np.add.reduceat(prob, starts) if len(route) else np.zeros(0)
         out.evidence[np.setdiff1d(np.arange(num_routes), owners)] = -np.inf
-        out.add_evidence(total, shift, owners)
+        out.add_evidence(total, shift + emission.weight(routes[owners, step]), owners)
         prob /= np.repeat(np.where(total > 0, total, 1.0), np.diff(np.r_[starts, len(route)]))
         counts = np.bincount(route, minlength=num_routes)
         keep = keep_count(counts, culling, min_candidates)

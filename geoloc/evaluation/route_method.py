@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from geoloc.errors import InputError
-from geoloc.evaluation.route_hmm import DEFAULT_TEMPERATURE, check_hmm, hmm_route_localization
+from geoloc.evaluation.route_hmm import DEFAULT_SINKHORN, DEFAULT_TEMPERATURE, check_hmm, hmm_route_localization
 from geoloc.evaluation.route_localization import (
     DEFAULT_CULLING,
     DEFAULT_MIN_CANDIDATES,
@@ -36,11 +36,13 @@ METHODS = ("paper", "hmm")
 class HMMSettings:
     """The HMM search's parameters (``hmm`` node): temperature in units of the area's median distance from a
     map to its nearest query; window: states are the last ``window`` nodes (None: overlap); culling: % of
-    windows kept per step while more than min_candidates remain (None: none)."""
+    windows kept per step while more than min_candidates remain (None: none); sinkhorn: balancing iterations
+    of the emission kernel (0: the inverted softmax alone)."""
 
     temperature: float = DEFAULT_TEMPERATURE
     window: int | None = None
     culling: float | None = DEFAULT_CULLING
+    sinkhorn: int = DEFAULT_SINKHORN
 
 
 @dataclass(frozen=True)
@@ -56,7 +58,7 @@ class RouteMethod:
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any] | None, where: str = "evaluation.route") -> RouteMethod:
-        """From a ``route`` node ``{method, hmm: {temperature, window, culling}}`` (None: the paper's search).
+        """From a ``route`` node ``{method, hmm: {temperature, window, culling, sinkhorn}}`` (None: the paper's).
 
         Unknown keys and bad values are one InputError naming ``where`` and the key.
         """
@@ -65,13 +67,13 @@ class RouteMethod:
         if unknown:
             raise InputError(f"{where}: unknown key '{unknown[0]}' (known: method, hmm)")
         hmm = dict(cfg.get("hmm") or {})
-        known = {"temperature", "window", "culling"}
+        known = {"temperature", "window", "culling", "sinkhorn"}
         if set(hmm) - known:
             first = sorted(set(hmm) - known)[0]
             raise InputError(f"{where}.hmm: unknown key '{first}' (known: {', '.join(sorted(known))})")
         settings = HMMSettings(**hmm)
         try:
-            check_hmm(settings.temperature, settings.window, 1)
+            check_hmm(settings.temperature, settings.window, 1, settings.sinkhorn)
             check_culling(settings.culling, DEFAULT_MIN_CANDIDATES, DEFAULT_OVERLAP)
         except InputError as e:
             raise InputError(f"{where}.{e}" if str(e).startswith("hmm.") else f"{where}.hmm.{e}") from None
@@ -116,4 +118,5 @@ def localize_routes(
                                   progress=progress)
     hmm = method.hmm
     return hmm_route_localization(*args, temperature=hmm.temperature, window=hmm.window, culling=hmm.culling,
-                                  min_candidates=min_candidates, overlap=overlap, progress=progress)
+                                  sinkhorn=hmm.sinkhorn, min_candidates=min_candidates, overlap=overlap,
+                                  progress=progress)

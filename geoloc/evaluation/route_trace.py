@@ -83,7 +83,7 @@ def hmm_steps(map_embeddings: np.ndarray, query_embeddings: np.ndarray, graph: R
     hmm = method.hmm
     steps = filter_route(map_embeddings, query_embeddings, graph.ptr, graph.idx, route, sequence=sequence,
                          temperature=hmm.temperature, window=hmm.window, culling=hmm.culling,
-                         min_candidates=min_candidates, overlap=overlap)
+                         sinkhorn=hmm.sinkhorn, min_candidates=min_candidates, overlap=overlap)
     for walks, prob in steps:
         yield RouteStep(walks=np.asarray(walks, dtype=np.int64), scores=prob,
                         best=int(np.argmax(prob)) if len(prob) else -1)

@@ -81,8 +81,9 @@ def test_the_literal_published_loop_reproduces_the_published_ranking(published_r
 
 @pytest.mark.parametrize("model", sorted(PUBLISHED))
 def test_the_hmm_search_is_never_worse_than_the_published_one(published_routes, model):
-    # Beyond the paper (geoloc.evaluation.route_hmm, the configs' temperature): at no step below the authors' own
-    # 50 %-culling ranking, and on the 2-D model at least 5 points better on average over steps 3-10.
+    # Beyond the paper (geoloc.evaluation.route_hmm, the configs' temperature and Sinkhorn iterations): at no step
+    # below the authors' own 50 %-culling ranking, and on the 2-D models at least 5 points better on average over
+    # steps 3-10.
     from geoloc.evaluation.route_hmm import hmm_route_localization
 
     f = load(published_routes, model)
@@ -91,5 +92,5 @@ def test_the_hmm_search_is_never_worse_than_the_published_one(published_routes, 
                                  f.test_routes, culling=50).accuracy
     assert (hmm >= paper).all()
     assert (hmm[:10] > paper[:10]).all()
-    if model == "2d":
+    if model in ("2d", "2dsafapolar"):
         assert (hmm[2:10] - paper[2:10]).mean() >= 5.0

@@ -33,21 +33,27 @@ def two_way_grid(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
     return csr(rows * cols, edges)
 
 
-def log_emission(maps: np.ndarray, queries: np.ndarray, temperature: float) -> np.ndarray:
-    """(Q, K) log p(q | n): for each map a softmax over all queries, computed the plain way in float64."""
+def log_emission(maps: np.ndarray, queries: np.ndarray, temperature: float, sinkhorn: int = 0) -> np.ndarray:
+    """(Q, K) log p(q | n): for each map a softmax over all queries, computed the plain way in float64; with
+    ``sinkhorn``, that many rounds of scaling each query's row to sum 1 over maps, then each map's column over
+    queries."""
     d = np.linalg.norm(queries[:, None, :] - maps[None, :, :], axis=2)
     logits = -d / temperature
-    return logits - np.logaddexp.reduce(logits, axis=0)
+    logits = logits - np.logaddexp.reduce(logits, axis=0)
+    for _ in range(sinkhorn):
+        logits = logits - np.logaddexp.reduce(logits, axis=1)[:, None]
+        logits = logits - np.logaddexp.reduce(logits, axis=0)
+    return logits
 
 
-def brute_force(maps, queries, ptr, idx, route, temperature, window):
+def brute_force(maps, queries, ptr, idx, route, temperature, window, sinkhorn=0):
     """Every walk whose next node is never one of its last ``window`` nodes, weighted by prior x emissions.
 
     Returns per step the window (last min(t + 1, window) nodes) of highest total probability and the log
     evidence log sum_walks p(walk, queries).
     """
     k = len(maps)
-    log_e = log_emission(maps, queries, temperature)
+    log_e = log_emission(maps, queries, temperature, sinkhorn)
     walks = {(n,): -np.log(k) + log_e[route[0], n] for n in range(k)}
     best, evidence = [], []
     for step in range(len(route)):
@@ -78,11 +84,11 @@ def test_hmm_equals_the_sum_over_every_walk(seed):
     maps = rng.normal(size=(k, 3))
     queries = maps + 0.7 * rng.normal(size=maps.shape)
     routes = random_walks(rng, ptr, idx, 3, 6)
-    temperature, window = 0.5, 3
+    temperature, window, sinkhorn = 0.5, 3, seed % 3  # the inverted softmax, and one or two Sinkhorn rounds
     result = hmm_route_localization(maps, queries, ptr, idx, routes, temperature=temperature, window=window,
-                                    overlap=window, scale=1.0)
+                                    overlap=window, scale=1.0, sinkhorn=sinkhorn)
     for r, route in enumerate(routes):
-        best, evidence = brute_force(maps, queries, ptr, idx, route, temperature, window)
+        best, evidence = brute_force(maps, queries, ptr, idx, route, temperature, window, sinkhorn)
         np.testing.assert_allclose(result.log_evidence[r], evidence[-1], rtol=1e-5)
         for step, walk in enumerate(best):
             assert result.best_node[r, step] == walk[-1]
@@ -195,6 +201,29 @@ def test_the_emission_scale_is_the_median_distance_to_the_nearest_query():
                                rtol=1e-5, atol=1e-3)
 
 
+def test_sinkhorn_balances_the_kernel_and_gives_each_query_its_own_map():
+    # Query 2 lies far from every map, nearest to map 2. Under the inverted softmax map 2's softmax over queries
+    # is then mostly query 0's, and query 0 picks map 2 over its own map 0. Balancing each query's row over the
+    # maps gives the far query 2 a large weight, map 2's softmax becomes mostly query 2's, and query 0 goes home.
+    maps = np.array([[1.2, 1.2], [0.9, 0.4], [1.7, 1.1]])
+    queries = np.array([[1.2, 1.8], [0.6, 1.2], [2.6, 2.0]])
+    for sinkhorn in (0, 1, 30):
+        emission = Emission(maps, queries, 0.2, scale=1.0, sinkhorn=sinkhorn)
+        block = emission.block(np.arange(3)) + emission.weight(np.arange(3))[:, None]
+        np.testing.assert_allclose(block, log_emission(maps, queries, 0.2, sinkhorn), atol=1e-4)
+        np.testing.assert_allclose(np.logaddexp.reduce(block, axis=0), 0.0, atol=1e-5)  # p(. | n) sums to 1
+        np.testing.assert_array_equal(emission.pairs(np.repeat(np.arange(3), 3), np.tile(np.arange(3), 3)),
+                                      emission.block(np.arange(3)).ravel())  # the same bits as the block
+        assert block.argmax(axis=1).tolist() == ([2, 1, 2] if sinkhorn == 0 else [0, 1, 2])
+    balanced = Emission(maps, queries, 0.2, scale=1.0, sinkhorn=30)
+    full = balanced.block(np.arange(3)) + balanced.weight(np.arange(3))[:, None]
+    # after many rounds the kernel is doubly stochastic: each query's row sums to 1 over the maps as well
+    np.testing.assert_allclose(np.logaddexp.reduce(full, axis=1), 0.0, atol=1e-4)
+    # a query sequence gets the balanced weight of an area query at the same place
+    np.testing.assert_allclose(balanced.sequence_weight(balanced.vectors(queries)), balanced.weight(np.arange(3)),
+                               atol=1e-4)
+
+
 def test_exact_queries_are_localised_at_every_step():
     ptr, idx = chain_grid(12, 12)
     rng = np.random.default_rng(3)
@@ -243,5 +272,7 @@ def test_bad_settings_are_named():
         RouteMethod.from_config({"method": "hmm", "hmm": {"beam": 3}})
     with pytest.raises(InputError, match="evaluation.route.hmm.temperature must be a positive number"):
         RouteMethod.from_config({"method": "hmm", "hmm": {"temperature": -1}})
+    with pytest.raises(InputError, match="evaluation.route.hmm.sinkhorn must be a non-negative integer"):
+        RouteMethod.from_config({"method": "hmm", "hmm": {"sinkhorn": -1}})
     with pytest.raises(InputError, match="evaluation.route.hmm.culling must be"):
         RouteMethod.from_config({"method": "hmm", "hmm": {"culling": 300}})
