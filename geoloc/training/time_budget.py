@@ -1,24 +1,23 @@
-"""The epoch count and cosine schedule fitted to a time limit, from the first epoch's measured time.
+"""The learning-rate schedule fitted to a time limit (``trainer.max_time``), per step or per epoch.
 
 Lightning's ``trainer.max_time`` stops a fit when time runs out, wherever the schedule is: on a slow CPU the
 demo's 7-epoch cosine was cut after 3 epochs with the learning rate still at 60 % of its peak. With this
-callback (``callbacks.time_budget``, on in the demo's experiments) the run measures how long its first
-epoch took (training and validation), and if the epochs asked for do not fit into the time left, it trains
-``1 + floor(left / first epoch)`` epochs instead and gives the cosine schedule that length
-(``T_max = warm-up.cosine_epochs(epochs)``), so the schedule ends at zero inside the limit on any machine.
-The decision is taken once, at the end of epoch 0 before the scheduler's first step (so the schedule is
-exactly the one a run started with that many epochs would have), written to ``<run>/time_budget.json``
-and kept in the checkpoints, so a resumed run trains the same number of epochs. Without ``max_time``, or
-when everything fits, nothing changes.
+callback (``callbacks.time_budget``, on in the demo's experiments) the schedule ends at zero inside the limit
+on any machine; without ``max_time``, or when everything asked fits, nothing changes.
 
-``schedule: step`` fits the schedule per optimiser step instead, which wastes no tail of the limit on a
-slow machine (an epoch that would not fit is not started in ``epoch`` mode: 4-5 minutes of a 15-minute demo
-on a CPU without bf16). Before each step the run estimates, from the step time and the epoch-boundary time
-(validation, checkpoint, loader restart) it has measured so far, how many steps fit into the time left, and
-the rate follows one cosine over that many steps (``lr_factor``; the epoch scheduler stands still); when they
-are done it stops, validates and checkpoints, mid-epoch if need be. This is the budget-aware decay of Li et al.,
-"Budgeted training" (ICLR 2020): anneal to zero by the deadline, whatever the epoch count. Not in Lightning
-(its ``Timer`` only stops); written here.
+``schedule: step`` (the default): before each step the run estimates, from the step time and the
+epoch-boundary time (validation, checkpoint, loader restart) measured so far, how many steps fit into the time
+left; the rate follows one cosine over that many steps (the module's ``lr_factor``; its epoch scheduler stands
+still), and when they are done it stops, validates and checkpoints, mid-epoch if need be (never before
+``trainer.min_epochs``). This is the budget-aware decay of Li et al., "Budgeted training" (ICLR 2020): anneal to
+zero by the deadline, whatever the epoch count. What it measured goes to ``<run>/time_budget.json``.
+
+``schedule: epoch``: the run measures its first epoch (training and validation); if the epochs asked do not
+fit into the time left it trains ``1 + floor(left / first epoch)`` epochs on a cosine of that length
+(``T_max = warm-up.cosine_epochs(epochs)``), decided once at the end of epoch 0 before the scheduler's first
+step, written to ``<run>/time_budget.json`` and kept in the checkpoints (a resumed run trains the same epochs).
+An epoch that would not fit is not started, which wastes up to an epoch of a short limit (4-5 of the demo's 15
+minutes on a CPU without bf16). Not in Lightning (its ``Timer`` only stops); written here.
 """
 
 from __future__ import annotations
@@ -90,7 +89,7 @@ class TimeBudgetSchedule(L.Callback):
     (step mode). ``clock``: seconds (tests pass a fake one).
     """
 
-    def __init__(self, margin: float = 1.0, schedule: str = "epoch", reserve: float = 0.05,
+    def __init__(self, margin: float = 1.0, schedule: str = "step", reserve: float = 0.05,
                  clock=time.perf_counter) -> None:
         if not 0.0 < float(margin) <= 1.0:
             raise InputError(f"callbacks.time_budget.margin={margin}: must be in (0, 1]")

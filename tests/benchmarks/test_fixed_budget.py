@@ -81,7 +81,7 @@ def test_every_recipe_of_the_levers_file_composes(cfg_factory):
         assert cfg.trainer.max_epochs == 7, name  # the demo's schedule, whatever the lever
     cfg = cfg_factory("train", ["experiment=demo/pixel_to_point", *recipes["all"]])
     targets = {c._target_.rsplit(".", 1)[1] for c in cfg.callbacks.values() if c}
-    assert {"EMA", "GeographicBatches", "BatchNormSync"} <= targets
+    assert {"EMA", "GeographicBatches", "BatchNormSync", "TimeBudgetSchedule"} <= targets
     assert cfg.loss.label_smoothing == 0.1 and cfg.loss.learnable_temperature and cfg.scheduler.warmup.epochs == 1
     assert type(instantiate(cfg.callbacks.ema)).__name__ == "EMA"
 

@@ -40,7 +40,7 @@ def fit(tmp_path, asked: int, epoch_s: float, left_s: float) -> tuple[L.Trainer,
     trainer = L.Trainer(max_epochs=asked, limit_train_batches=2, limit_val_batches=1, num_sanity_val_steps=0,
                         accelerator="cpu", devices=1, logger=False, enable_checkpointing=False,
                         enable_progress_bar=False, enable_model_summary=False, default_root_dir=tmp_path,
-                        callbacks=[TimeBudgetSchedule(clock=FakeClock(epoch_s)), timer, rates])
+                        callbacks=[TimeBudgetSchedule(schedule="epoch", clock=FakeClock(epoch_s)), timer, rates])
     trainer.fit(module(), datamodule=TinyDataModule(seed=0))
     return trainer, rates.rates
 
@@ -76,9 +76,9 @@ def test_a_run_that_fits_is_unchanged(tmp_path):
 
 
 def test_the_decision_survives_a_resume():
-    callback = TimeBudgetSchedule()
+    callback = TimeBudgetSchedule(schedule="epoch")
     callback.decision = {"asked_epochs": 10, "epochs": 4}
-    restored = TimeBudgetSchedule()
+    restored = TimeBudgetSchedule(schedule="epoch")
     restored.load_state_dict(callback.state_dict())
 
     class Loop:

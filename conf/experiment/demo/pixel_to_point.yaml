@@ -8,5 +8,5 @@ defaults:
   - override /model/point_encoder: dgcnn
   - override /optimizer: adamw
   - override /scale: demo
-  # under a time limit (the demo's), the epochs and cosine schedule fitted to it (geoloc/training/time_budget.py)
+  # under a time limit (the demo's), one cosine over the steps that fit it (geoloc/training/time_budget.py)
   - override /callbacks: [default, time_budget]

@@ -6,5 +6,5 @@ defaults:
   - override /model: safa_pol
   - override /optimizer: adamw
   - override /scale: demo
-  # under a time limit (the demo's), the epochs and cosine schedule fitted to it (geoloc/training/time_budget.py)
+  # under a time limit (the demo's), one cosine over the steps that fit it (geoloc/training/time_budget.py)
   - override /callbacks: [default, time_budget]
