@@ -45,6 +45,8 @@ DEFAULT_TEMPERATURE = 0.11
 # Sinkhorn iterations of the emission kernel (evaluation.route.hmm.sinkhorn): one lifts the routes' mean log
 # evidence on every published file (label-free; docs/performance.md).
 DEFAULT_SINKHORN = 1
+# Sinkhorn's balancing keeps the (maps x queries) float32 kernel in memory up to this many entries (256 MB).
+KERNEL_CELLS = 64_000_000
 # Maps that measure the emission scale (evenly spaced ids): the median of 1,024 distances is steady to ~1 %.
 SCALE_MAPS = 1024
 
@@ -138,15 +140,27 @@ class Emission:
         self.temperature = float(temperature) * self.scale
         factor = np.float32(-1.0 / self.temperature)
 
+        # Sinkhorn on a small area balances the kernel held in memory (two products per round), else in passes
+        in_memory = sinkhorn and len(maps) * len(queries) <= KERNEL_CELLS
+        kernel = np.empty((len(maps), len(queries)), np.float32) if in_memory else None
+        shifts, done = np.empty(len(maps)), [0]
+
         def log_sum_exp(squared: np.ndarray, axis: int) -> np.ndarray:
             shift = np.sqrt(squared.min(axis=axis)) * factor  # the largest logit of each map
             logits = np.sqrt(squared, out=squared)
             logits *= factor
             logits -= shift[:, None]
-            return np.log(np.exp(logits, out=logits).sum(axis=axis, dtype=np.float64)) + shift
+            np.exp(logits, out=logits)  # exp(-(d - d_min) / T): the map's kernel, largest entry 1
+            if kernel is not None:
+                kernel[done[0] : done[0] + len(logits)] = logits
+                shifts[done[0] : done[0] + len(logits)] = shift
+                done[0] += len(logits)
+            return np.log(logits.sum(axis=axis, dtype=np.float64)) + shift
 
         self.log_norm = _squared_blocks(self.maps, self.queries, log_sum_exp)  # (K,) log Z_n
         self.query_weight = None  # (K,) u_q, with sinkhorn > 0
+        if kernel is not None:
+            sinkhorn = self._balance(kernel, shifts, sinkhorn)
 
         def weighted_log_sum_exp(weights: np.ndarray):
             weights = weights.astype(np.float32)
@@ -160,9 +174,23 @@ class Emission:
                 return np.log(np.exp(logits, out=logits).sum(axis=axis, dtype=np.float64)) + shift
             return reduce
 
-        for _ in range(sinkhorn):  # one pass over queries (u), one over maps (Z)
+        for _ in range(sinkhorn):  # one pass over queries (u), one over maps (Z), each recomputing the distances
             self.query_weight = -_squared_blocks(self.queries, self.maps, weighted_log_sum_exp(-self.log_norm))
             self.log_norm = _squared_blocks(self.maps, self.queries, weighted_log_sum_exp(self.query_weight))
+
+    def _balance(self, kernel: np.ndarray, shifts: np.ndarray, rounds: int) -> int:
+        """Sinkhorn's rounds on the kernel (K maps, K queries) exp(-(d - d_min) / T) of each map, whose log is the
+        logit less ``shifts`` (K,); returns the rounds left to the passes (all of them if a query's kernel
+        underflows in float32, none otherwise)."""
+        log_norm = self.log_norm
+        for _ in range(rounds):
+            mass = np.exp(shifts - log_norm).astype(np.float32) @ kernel  # (queries,) sum over maps of p(q | n)
+            if not (np.isfinite(mass).all() and mass.min() > 1e-30):
+                return rounds
+            weight = -np.log(mass.astype(np.float64))
+            log_norm = np.log((kernel @ np.exp(weight).astype(np.float32)).astype(np.float64)) + shifts
+        self.query_weight, self.log_norm = weight, log_norm
+        return 0
 
     def block(self, query_ids: np.ndarray) -> np.ndarray:
         """(R, K) log p(q | n) - u_q of the queries ``query_ids`` (R,) at every node (u_q: ``weight``)."""

@@ -224,6 +224,21 @@ def test_sinkhorn_balances_the_kernel_and_gives_each_query_its_own_map():
                                atol=1e-4)
 
 
+def test_sinkhorn_in_memory_equals_sinkhorn_in_passes(monkeypatch):
+    import geoloc.evaluation.route_hmm as route_hmm
+
+    rng = np.random.default_rng(8)
+    maps = rng.normal(size=(300, 4))
+    queries = maps + 0.6 * rng.normal(size=maps.shape)
+    held = Emission(maps, queries, 0.1, sinkhorn=3)
+    monkeypatch.setattr(route_hmm, "KERNEL_CELLS", 0)  # too large to hold: each round recomputes the distances
+    passes = Emission(maps, queries, 0.1, sinkhorn=3)
+    np.testing.assert_allclose(held.log_norm, passes.log_norm, rtol=1e-5)
+    np.testing.assert_allclose(held.query_weight, passes.query_weight, rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(held.block(np.arange(300)) + held.weight(np.arange(300))[:, None],
+                               log_emission(maps, queries, held.temperature, 3), atol=1e-3)
+
+
 def test_exact_queries_are_localised_at_every_step():
     ptr, idx = chain_grid(12, 12)
     rng = np.random.default_rng(3)
