@@ -16,12 +16,24 @@ EVAL_TINY = ["data.num_workers=0", "progress=false", "figures.enabled=false", *O
 
 @pytest.fixture(scope="module")
 def checkpoint(prepared_dataset, tmp_path_factory):
-    """One tiny pixel-to-point* run with its best checkpoint (validation on one batch picks it)."""
-    run = tmp_path_factory.mktemp("trained") / "run"
+    """One tiny pixel-to-point* run with its best checkpoint (validation on one batch picks it), trained by
+    geoloc-train's task in this process (the sweeps under test are the geoloc-eval command lines below)."""
+    import torch
+
+    from geoloc.apps.train import train
+    from tests.conftest import compose_config
+
+    where = tmp_path_factory.mktemp("trained")
     keep = [o for o in TINY if not o.startswith(("callbacks=", "+trainer.enable_checkpointing", "+trainer.limit_val"))]
-    run_app("train", *keep, "callbacks.model_summary=null", "callbacks.progress_bar=null",
-            "+trainer.limit_val_batches=1", *ONE_AREA, f"dataset_dir={prepared_dataset}", f"hydra.run.dir={run}")
-    return run / "checkpoints" / "best.ckpt"
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as the tests' one_torch_thread (a module fixture is set up before it)
+    try:
+        train(compose_config("train", [*keep, "callbacks.model_summary=null", "callbacks.progress_bar=null",
+                                       "+trainer.limit_val_batches=1", *ONE_AREA, f"dataset_dir={prepared_dataset}"],
+                             output_dir=where))
+    finally:
+        torch.set_num_threads(threads)
+    return where / "run" / "checkpoints" / "best.ckpt"
 
 
 def run_eval_sweep(name: str, checkpoint, dataset, out):
