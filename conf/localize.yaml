@@ -27,7 +27,8 @@ top_k: 5
 # The queries are consecutive panoramas along one route (a folder sorted by name, or a list of files in route
 # order): localise the route step by step with both searches on the area's street graph (localize.json's route,
 # route_figure/). route_dim: PCA size of the search (geoloc-eval's 16); culling: the paper's search's; the HMM's
-# temperature (in units of the area's median map-to-nearest-query distance) and culling as in conf/eval.yaml.
+# temperature (in units of the area's median map-to-nearest-query distance), culling and Sinkhorn rounds as in
+# conf/eval.yaml.
 sequence: false
 route_dim: 16
 culling: 50
@@ -35,6 +36,7 @@ min_candidates: 100
 overlap: 5
 hmm_temperature: 0.11
 hmm_culling: 50
+hmm_sinkhorn: 1
 # Recompute the area's cached embeddings even when they were exported with another checkpoint or data config.
 overwrite: false
 device: auto

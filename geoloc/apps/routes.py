@@ -131,7 +131,7 @@ def _calibrate(cfg: DictConfig, file, test_routes, method) -> float:
 
     reduced_file, _ = reduced(file, cfg.pca_dim)
     fit = fit_temperature(reduced_file, routes=test_routes, culling=method.hmm.culling,
-                          min_candidates=cfg.min_candidates, overlap=cfg.overlap)
+                          min_candidates=cfg.min_candidates, overlap=cfg.overlap, sinkhorn=method.hmm.sinkhorn)
     out = Path(cfg.paths.output_dir)
     payload = {"embeddings": str(Path(cfg.embeddings).resolve()), "temperature": round(fit.temperature, 4),
                "mean_log_evidence": fit.log_evidence, "scale": fit.scale, "culling": method.hmm.culling,

@@ -209,6 +209,7 @@ class LocalizeSchema(Labels):
     overlap: int = ranged(5, ge=1)
     hmm_temperature: float = ranged(0.11, gt=0)
     hmm_culling: float | None = ranged(50.0, gt=0, le=100, null=True)
+    hmm_sinkhorn: int = ranged(1, ge=0)
     overwrite: bool = False
     device: str = "auto"
     progress: bool = True
