@@ -76,7 +76,9 @@ def bars_figure(sweep_key: str | None, jobs: Sequence[Job], metric: str, path: s
     ax = fig.subplots()
     _bars(ax, [area_heading(a).replace(" (", "\n(") for a in areas], labels, ours, paper, metric_name(metric),
           errors)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), title="black diamond: paper")
+    has_paper = bool(np.isfinite(paper.astype(float)).any())  # the heights sweep has no paper numbers
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0),
+              title="black diamond: paper" if has_paper else "no paper numbers")
     if title:
         ax.set_title(title)
     return save_figure(fig, path)
