@@ -141,12 +141,13 @@ def localize_route(cfg: DictConfig, file: Any, results: list, queries: np.ndarra
     from geoloc.evaluation.area_metrics import area_pca
     from geoloc.evaluation.route_figure import route_figure
     from geoloc.evaluation.route_graph import check_graph, check_routes
+    from geoloc.evaluation.route_hmm import DEFAULT_SINKHORN, DEFAULT_TEMPERATURE
     from geoloc.evaluation.route_method import RouteMethod
     from geoloc.evaluation.route_trace import localised, trace_route
 
-    hmm = RouteMethod.from_config({"method": "hmm", "hmm": {"temperature": cfg.get("hmm_temperature", 0.11),
-                                                            "culling": cfg.get("hmm_culling", 50.0),
-                                                            "sinkhorn": cfg.get("hmm_sinkhorn", 1)}}, where="localize")
+    hmm = RouteMethod.from_config({"method": "hmm", "hmm": {
+        "temperature": cfg.get("hmm_temperature", DEFAULT_TEMPERATURE), "culling": cfg.get("hmm_culling", 50.0),
+        "sinkhorn": cfg.get("hmm_sinkhorn", DEFAULT_SINKHORN)}}, where="localize")
     maps, area_queries = np.asarray(file.map_embeddings, np.float64), np.asarray(file.query_embeddings, np.float64)
     sequence = np.asarray(queries, np.float64)
     pca = area_pca(file).pca(cfg.get("route_dim", 16))

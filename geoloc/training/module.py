@@ -187,9 +187,9 @@ class GeolocLightningModule(L.LightningModule):
         return terms["loss"].detach()
 
     def on_train_epoch_end(self) -> None:
-        scheduler = self.lr_schedulers()
         if self.lr_factor is not None:
             return  # a per-step schedule (callbacks.time_budget) in charge
+        scheduler = self.lr_schedulers()
         if scheduler is not None and scheduler.last_epoch < self.warmup.schedule_epoch(self.current_epoch + 1):
             scheduler.step()
 

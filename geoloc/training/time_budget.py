@@ -42,11 +42,10 @@ log = logging.getLogger(__name__)
 SCHEDULES = ("epoch", "step")
 
 
-def steps_that_fit(left_s: float, step_s: float, boundary_s: float, batch_idx: int, batches_per_epoch: int,
-                   final_boundary: bool = True) -> int:
+def steps_that_fit(left_s: float, step_s: float, boundary_s: float, batch_idx: int, batches_per_epoch: int) -> int:
     """The most steps that fit into ``left_s`` seconds at ``step_s`` a step, when every epoch end crossed costs
-    ``boundary_s`` (validation etc.) and, with ``final_boundary``, the stop itself one more (its validation),
-    unless it falls on an epoch end. ``batch_idx``: the next step's index in its epoch.
+    ``boundary_s`` (validation etc.) and the stop itself one more (its validation), unless it falls on an epoch
+    end. ``batch_idx``: the next step's index in its epoch.
 
     The cost of s steps never decreases with s, so a bisection finds the largest s that fits."""
     if step_s <= 0:
@@ -55,7 +54,7 @@ def steps_that_fit(left_s: float, step_s: float, boundary_s: float, batch_idx: i
 
     def cost(steps: int) -> float:
         ends = (batch_idx + steps) // per_epoch
-        last = final_boundary and steps > 0 and (batch_idx + steps) % per_epoch != 0
+        last = steps > 0 and (batch_idx + steps) % per_epoch != 0
         return steps * step_s + (ends + last) * boundary_s
 
     lo, hi = 0, max(0, math.floor(left_s / step_s))
@@ -65,10 +64,10 @@ def steps_that_fit(left_s: float, step_s: float, boundary_s: float, batch_idx: i
     return lo
 
 
-def cosine_factor(progress: float, floor: float = 0.0) -> float:
-    """The rate's multiplier at ``progress`` in [0, 1] of a cosine from 1 down to ``floor``."""
+def cosine_factor(progress: float) -> float:
+    """The rate's multiplier at ``progress`` in [0, 1] of a cosine from 1 down to 0."""
     p = min(1.0, max(0.0, float(progress)))
-    return floor + (1.0 - floor) * 0.5 * (1.0 + math.cos(math.pi * p))
+    return 0.5 * (1.0 + math.cos(math.pi * p))
 
 
 def fitted_epochs(asked: int, first_epoch_s: float, left_s: float, margin: float = 1.0) -> int:
@@ -176,7 +175,7 @@ class TimeBudgetSchedule(L.Callback):
         per_epoch = int(trainer.num_training_batches)
         asked = int(trainer.max_epochs) * per_epoch if trainer.max_epochs and trainer.max_epochs > 0 else None
         step_s = self._step_s()
-        if step_s is None:  # nothing measured yet: plan for everything asked (the first steps run at full rate)
+        if step_s is None:  # nothing measured yet: a cosine over every step asked (nearly flat at its start)
             return asked if asked is not None else self.steps_done + 1
         boundary = self.boundary_s if self.boundary_s is not None else self.reserve * limit
         fit = self.steps_done + steps_that_fit(left * self.margin, step_s, boundary, batch_idx, per_epoch)

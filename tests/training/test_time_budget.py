@@ -109,8 +109,7 @@ def test_steps_that_fit(left, step, boundary, batch_idx, per_epoch, expected):
 
 
 def test_cosine_factor():
-    assert [cosine_factor(p) for p in (0.0, 0.5, 1.0, 2.0)] == pytest.approx([1.0, 0.5, 0.0, 0.0])
-    assert cosine_factor(1.0, floor=0.1) == pytest.approx(0.1)
+    assert [cosine_factor(p) for p in (-1.0, 0.0, 0.5, 1.0, 2.0)] == pytest.approx([1.0, 1.0, 0.5, 0.0, 0.0])
 
 
 class SteadyClock:
