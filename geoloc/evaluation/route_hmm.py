@@ -28,10 +28,14 @@ states and the emissions a softmax over the queries.
 
 from __future__ import annotations
 
+import functools
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from geoloc.errors import InputError
@@ -47,6 +51,9 @@ DEFAULT_TEMPERATURE = 0.11
 DEFAULT_SINKHORN = 1
 # Sinkhorn's balancing keeps the (maps x queries) float32 kernel in memory up to this many entries (256 MB).
 KERNEL_CELLS = 64_000_000
+# The routes are filtered in parts side by side on up to this many cores, each part at least this many routes.
+MAX_THREADS = 4
+MIN_ROUTES_PER_THREAD = 64
 # Maps that measure the emission scale (evenly spaced ids): the median of 1,024 distances is steady to ~1 %.
 SCALE_MAPS = 1024
 
@@ -70,7 +77,9 @@ class WindowChain:
 
     ``last[t]`` (S_t,): last node of each state of step t (walks of t + 1 nodes while t < window - 1,
     then the S windows); ``into[t]`` (S_t, S_{t-1}) and ``out_of[t]`` (S_{t-1}, S_t): the transition
-    as sparse matrices, row- and column-major for the dense and the flat filter; ``windows`` (S, window).
+    as sparse matrices, row- and column-major for the dense and the flat filter; ``windows`` (S, window);
+    ``parent[t]`` (S_t,) and ``share[t]`` (S_t,) while the windows grow (t < window), where a state has one
+    parent: the dense filter gathers instead of multiplying by ``into[t]`` (the same products, 5x faster).
     """
 
     def __init__(self, graph: RouteGraph, window: int):
@@ -78,7 +87,7 @@ class WindowChain:
         self.window, self.tree = window, tree
         self.last = [tree.level(t)[0] for t in range(window)]
         self.windows = tree.history(window - 1, np.arange(len(self.last[-1])), window)
-        self.into, self.out_of = [None], [None]
+        self.into, self.out_of, self.parent, self.share = [None], [None], [None], [None]
         for t in range(1, window + 1):
             last, parent = tree.level(t)
             continuations = np.bincount(parent, minlength=len(tree.level(t - 1)[0]))
@@ -89,6 +98,10 @@ class WindowChain:
             into = sp.csr_matrix((1.0 / continuations[parent], (target, parent)), shape=(size, len(continuations)))
             self.into.append(into)
             self.out_of.append(into.T.tocsr())
+            self.parent.append(parent if t < window else None)
+            self.share.append(1.0 / continuations[parent] if t < window else None)
+        # the first step's states are the nodes themselves, in order: its emissions need no gather
+        self.nodes_in_order = np.array_equal(self.last[0], np.arange(graph.num_nodes))
 
     def _index(self, walks: np.ndarray) -> np.ndarray:
         """State of step ``window - 1`` of each walk (n, window) of the tree."""
@@ -129,11 +142,18 @@ class Emission:
     """
 
     def __init__(self, maps: np.ndarray, queries: np.ndarray, temperature: float, scale: float | None = None,
-                 sinkhorn: int = 0):
+                 sinkhorn: int = 0, threads: int = 1):
+        # One BLAS thread: the products are ~1 MB blocks, where a second OpenBLAS thread spins more than it helps
+        # (2.6x the CPU on a loaded 2-core machine; docs/performance.md); ``threads`` share the blocks instead
+        with threadpool_limits(1, user_api="blas"):
+            self._build(maps, queries, temperature, scale, sinkhorn, threads)
+
+    def _build(self, maps, queries, temperature, scale, sinkhorn, threads) -> None:
         self.maps, self.queries, self.map_t = rows(maps), rows(queries), transposed(maps)
+        blocks = functools.partial(_squared_blocks, threads=threads)
         if scale is None:  # evenly spaced maps (at most SCALE_MAPS) say it as well as all of them
             some = np.unique(np.linspace(0, len(maps) - 1, min(len(maps), SCALE_MAPS)).astype(np.int64))
-            scale = float(np.median(np.sqrt(_squared_blocks(self.maps[some], self.queries, _positive_min))))
+            scale = float(np.median(np.sqrt(blocks(self.maps[some], self.queries, _positive_min))))
         if not scale > 0:
             raise InputError(f"hmm: the emission scale must be positive, got {scale!r} (maps equal to queries?)")
         self.scale = float(scale)
@@ -143,21 +163,18 @@ class Emission:
         # Sinkhorn on a small area balances the kernel held in memory (two products per round), else in passes
         in_memory = sinkhorn and len(maps) * len(queries) <= KERNEL_CELLS
         kernel = np.empty((len(maps), len(queries)), np.float32) if in_memory else None
-        shifts, done = np.empty(len(maps)), [0]
+        shifts = np.empty(len(maps))
 
-        def log_sum_exp(squared: np.ndarray, axis: int) -> np.ndarray:
-            shift = np.sqrt(squared.min(axis=axis)) * factor  # the largest logit of each map
+        def log_sum_exp(squared: np.ndarray, rows: slice) -> np.ndarray:
+            shift = np.sqrt(squared.min(axis=1)) * factor  # the largest logit of each map
             logits = np.sqrt(squared, out=squared)
             logits *= factor
             logits -= shift[:, None]
-            np.exp(logits, out=logits)  # exp(-(d - d_min) / T): the map's kernel, largest entry 1
-            if kernel is not None:
-                kernel[done[0] : done[0] + len(logits)] = logits
-                shifts[done[0] : done[0] + len(logits)] = shift
-                done[0] += len(logits)
-            return np.log(logits.sum(axis=axis, dtype=np.float64)) + shift
+            np.exp(logits, out=logits)  # exp(-(d - d_min) / T): the map's kernel (rows of ``kernel``), largest 1
+            shifts[rows] = shift
+            return np.log(logits.sum(axis=1, dtype=np.float64)) + shift
 
-        self.log_norm = _squared_blocks(self.maps, self.queries, log_sum_exp)  # (K,) log Z_n
+        self.log_norm = blocks(self.maps, self.queries, log_sum_exp, into=kernel)  # (K,) log Z_n
         self.query_weight = None  # (K,) u_q, with sinkhorn > 0
         if kernel is not None:
             sinkhorn = self._balance(kernel, shifts, sinkhorn)
@@ -165,18 +182,18 @@ class Emission:
         def weighted_log_sum_exp(weights: np.ndarray):
             weights = weights.astype(np.float32)
 
-            def reduce(squared: np.ndarray, axis: int) -> np.ndarray:
+            def reduce(squared: np.ndarray, rows: slice) -> np.ndarray:
                 logits = np.sqrt(squared, out=squared)
                 logits *= factor
                 logits += weights
-                shift = logits.max(axis=axis)
+                shift = logits.max(axis=1)
                 logits -= shift[:, None]
-                return np.log(np.exp(logits, out=logits).sum(axis=axis, dtype=np.float64)) + shift
+                return np.log(np.exp(logits, out=logits).sum(axis=1, dtype=np.float64)) + shift
             return reduce
 
         for _ in range(sinkhorn):  # one pass over queries (u), one over maps (Z), each recomputing the distances
-            self.query_weight = -_squared_blocks(self.queries, self.maps, weighted_log_sum_exp(-self.log_norm))
-            self.log_norm = _squared_blocks(self.maps, self.queries, weighted_log_sum_exp(self.query_weight))
+            self.query_weight = -blocks(self.queries, self.maps, weighted_log_sum_exp(-self.log_norm))
+            self.log_norm = blocks(self.maps, self.queries, weighted_log_sum_exp(self.query_weight))
 
     def _balance(self, kernel: np.ndarray, shifts: np.ndarray, rounds: int) -> int:
         """Sinkhorn's rounds on the kernel (K maps, K queries) exp(-(d - d_min) / T) of each map, whose log is the
@@ -222,23 +239,46 @@ class Emission:
         return -(np.log(np.exp(logits - shift[:, None]).sum(axis=1)) + shift)
 
 
-def _positive_min(squared: np.ndarray, axis: int) -> np.ndarray:
-    """The smallest positive entry along ``axis`` (a query equal to its map says nothing of the scale)."""
-    return np.where(squared > 0, squared, np.inf).min(axis=axis)
+def _positive_min(squared: np.ndarray, rows: slice) -> np.ndarray:
+    """The smallest positive entry of each row (a query equal to its map says nothing of the scale)."""
+    low = squared.min(axis=1)
+    zero = np.flatnonzero(low == 0)
+    if len(zero):
+        low[zero] = np.where(squared[zero] > 0, squared[zero], np.inf).min(axis=1)
+    return low
 
 
-def _squared_blocks(maps: np.ndarray, queries: np.ndarray, reduce, rows_per_block: int = 1024) -> np.ndarray:
-    """(B,) ``reduce(squared distances (b, Q) float32, axis=1)`` of maps (B, D) to all queries (Q, D), in blocks.
+def _squared_blocks(maps: np.ndarray, queries: np.ndarray, reduce, into: np.ndarray | None = None,
+                    threads: int = 1) -> np.ndarray:
+    """(B,) ``reduce(squared distances (b, Q) float32, rows)`` of maps (B, D) to all queries (Q, D), in blocks.
 
-    |m - q|^2 as one float32 product of [m, |m|^2, 1] and [-2q, 1, |q|^2] (BLAS), clipped at 0.
+    |m - q|^2 as one float32 product of [m, |m|^2, 1] and [-2q, 1, |q|^2] (BLAS), clipped at 0. A block is ~1 MB,
+    so that ``reduce``'s passes over it stay in the core's cache (1,024-row blocks of 20 MB ran the passes 1.3x
+    slower); ``rows`` is the block's slice of the maps. into: a (B, Q) float32 array whose rows hold each block
+    (and what ``reduce`` leaves in it), else each thread reuses one buffer (a fresh 20 MB array per block cost
+    its page faults). threads: the blocks are shared out to this many threads (each block is one thread's).
     """
     m32 = np.hstack([maps, np.einsum("ij,ij->i", maps, maps)[:, None], np.ones((len(maps), 1))]).astype(np.float32)
     q32 = np.hstack([-2.0 * queries, np.ones((len(queries), 1)), np.einsum("ij,ij->i", queries, queries)[:, None]])
     q32 = np.ascontiguousarray(q32.T, dtype=np.float32)
+    rows_per_block = max(16, (1 << 18) // max(len(queries), 1))
     out = np.empty(len(maps))
-    for lo in range(0, len(maps), rows_per_block):
-        squared = m32[lo : lo + rows_per_block] @ q32
-        out[lo : lo + rows_per_block] = reduce(np.maximum(squared, 0.0, out=squared), axis=1)
+
+    def run(starts: range) -> None:
+        buffer = None if into is not None else np.empty((min(rows_per_block, len(maps)), len(queries)), np.float32)
+        for lo in starts:
+            hi = min(lo + rows_per_block, len(maps))
+            squared = into[lo:hi] if into is not None else buffer[: hi - lo]
+            np.matmul(m32[lo:hi], q32, out=squared)
+            out[lo:hi] = reduce(np.maximum(squared, 0.0, out=squared), slice(lo, hi))
+
+    starts = range(0, len(maps), rows_per_block)
+    threads = max(1, min(threads, len(starts)))
+    if threads == 1:
+        run(starts)
+    else:
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(run, [starts[i::threads] for i in range(threads)]))
     return out
 
 
@@ -270,6 +310,7 @@ def hmm_route_localization(
     sinkhorn: int = DEFAULT_SINKHORN,
     progress: bool = False,
     dense_fraction: float = 0.25,
+    threads: int | None = None,
 ) -> HMMRouteLocalization:
     """Localise each test route with the forward filter (see the module docstring).
 
@@ -278,36 +319,65 @@ def hmm_route_localization(
     map to its nearest query); window: states are the last ``window`` nodes (None: ``overlap``);
     sinkhorn: balancing iterations of the emission kernel (``Emission``; 0: the inverted softmax alone);
     culling: percentage of windows kept per step (None: none); dense_fraction: the filter goes flat
-    once fewer than this share of the (routes x windows) matrix are candidates (0: never).
+    once fewer than this share of the (routes x windows) matrix are candidates (0: never); threads: the
+    emission's blocks and the routes are shared out to this many threads (None: one per core, at most
+    ``MAX_THREADS``; route parts of at least ``MIN_ROUTES_PER_THREAD``). Routes are independent: the same
+    candidates and verdicts whatever the count (a part may go flat a step earlier: evidence equal to rounding).
     """
+    cores = _thread_count(threads)
     culling, emission, chain, routes = _prepare(map_embeddings, query_embeddings, neighbor_ptr, neighbor_idx, routes,
                                                 temperature, window, culling, min_candidates, overlap, scale,
-                                                sinkhorn)
-    out = _Outcome(routes, overlap, len(emission.maps))
-    bar = tqdm(total=routes.shape[1], desc="hmm route search", unit="step", disable=not progress, leave=False)
+                                                sinkhorn, cores)
+    parts = np.array_split(np.arange(len(routes)), max(1, min(cores, len(routes) // MIN_ROUTES_PER_THREAD)))
+    outs = [_Outcome(routes[part], overlap, len(emission.maps)) for part in parts]
+    bar = tqdm(total=routes.shape[1] * len(parts), desc="hmm route search", unit="step", disable=not progress,
+               leave=False)
     with bar:
-        alpha = None
-        for step in range(routes.shape[1]):
-            alpha = _dense_step(chain, emission, routes, step, alpha, out)
-            counts = np.count_nonzero(alpha, axis=1)
-            if culling is not None:
-                counts = _cull_dense(alpha, counts, keep_count(counts, culling, min_candidates))
-            out.record(step, counts, chain.walk(step, np.argmax(alpha, axis=1)), counts > 0)
-            bar.update(1)
-            if culling is not None and step + 1 < routes.shape[1] and counts.sum() < dense_fraction * alpha.size:
-                route, state = np.nonzero(alpha)
-                _flat_filter(chain, emission, routes, step + 1, (route, state, alpha[route, state]), out,
-                             culling, min_candidates, bar)
-                break
+        if len(parts) == 1:
+            _search(chain, emission, outs[0], culling, min_candidates, dense_fraction, bar)
+        else:  # numpy releases the GIL in its array loops: the parts' steps overlap on the cores
+            with ThreadPoolExecutor(len(parts)) as pool:
+                list(pool.map(lambda o: _search(chain, emission, o, culling, min_candidates, dense_fraction, bar),
+                              outs))
+    out = _Outcome.joined(outs, routes)
     return HMMRouteLocalization(out.success, out.best_node, out.num_candidates, culling, min_candidates, overlap,
                                 log_evidence=out.evidence, temperature=emission.temperature, scale=emission.scale)
+
+
+def _thread_count(threads: int | None) -> int:
+    """``threads`` validated; None: this process's cores, at most ``MAX_THREADS``."""
+    if threads is None:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        return max(1, min(cores, MAX_THREADS))
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise InputError(f"hmm: threads must be a positive integer or None, got {threads!r}")
+    return threads
+
+
+def _search(chain: WindowChain, emission: Emission, out: _Outcome, culling: float | None, min_candidates: int,
+            dense_fraction: float, bar) -> None:
+    """The filter over all steps of the routes ``out.routes`` (R, T): dense, then flat once culling has thinned it."""
+    routes = out.routes
+    alpha = None
+    for step in range(routes.shape[1]):
+        alpha = _dense_step(chain, emission, routes, step, alpha, out)
+        counts = np.count_nonzero(alpha, axis=1)
+        if culling is not None:
+            counts = _cull_dense(alpha, counts, keep_count(counts, culling, min_candidates))
+        out.record(step, counts, chain.walk(step, np.argmax(alpha, axis=1)), counts > 0)
+        bar.update(1)
+        if culling is not None and step + 1 < routes.shape[1] and counts.sum() < dense_fraction * alpha.size:
+            route, state = np.nonzero(alpha)
+            _flat_filter(chain, emission, routes, step + 1, (route, state, alpha[route, state]), out,
+                         culling, min_candidates, bar)
+            break
 
 
 def filter_route(map_embeddings: np.ndarray, query_embeddings: np.ndarray, neighbor_ptr: np.ndarray,
                  neighbor_idx: np.ndarray, route: np.ndarray | None = None, *, sequence: np.ndarray | None = None,
                  temperature: float = DEFAULT_TEMPERATURE, window: int | None = None, culling: float | None = None,
                  min_candidates: int = 100, overlap: int = 5, scale: float | None = None,
-                 sinkhorn: int = DEFAULT_SINKHORN):
+                 sinkhorn: int = DEFAULT_SINKHORN, threads: int | None = None):
     """The filter along one route, step by step (for pictures): yields the candidate windows' walks (n, w)
     and their probabilities (n,) after each step, as ``hmm_route_localization`` holds them.
 
@@ -320,7 +390,7 @@ def filter_route(map_embeddings: np.ndarray, query_embeddings: np.ndarray, neigh
     routes = None if route is None else np.asarray(route)[None, :]
     culling, emission, chain, routes = _prepare(map_embeddings, query_embeddings, neighbor_ptr, neighbor_idx,
                                                 routes, temperature, window, culling, min_candidates, overlap, scale,
-                                                sinkhorn)
+                                                sinkhorn, _thread_count(threads))
     if sequence is not None:
         sequence = rows(sequence)
         if sequence.ndim != 2 or sequence.shape[1] != emission.maps.shape[1] or not np.isfinite(sequence).all():
@@ -340,8 +410,9 @@ def filter_route(map_embeddings: np.ndarray, query_embeddings: np.ndarray, neigh
 
 
 def _prepare(map_embeddings, query_embeddings, neighbor_ptr, neighbor_idx, routes, temperature, window, culling,
-             min_candidates, overlap, scale, sinkhorn):
-    """Validated parameters, the emission model, the window chain and the routes (R, T) int64."""
+             min_candidates, overlap, scale, sinkhorn, threads=1):
+    """Validated parameters, the emission model (its blocks on ``threads`` threads), the window chain and the
+    routes (R, T) int64."""
     culling = check_culling(culling, min_candidates, overlap)
     window = check_hmm(temperature, window, overlap, sinkhorn)
     maps, queries = np.asarray(map_embeddings), np.asarray(query_embeddings)
@@ -350,7 +421,8 @@ def _prepare(map_embeddings, query_embeddings, neighbor_ptr, neighbor_idx, route
                          "arrays of the same shape")
     graph = check_graph(neighbor_ptr, neighbor_idx, len(maps))
     routes = None if routes is None else check_routes(routes, graph)
-    return culling, Emission(maps, queries, temperature, scale, sinkhorn), WindowChain(graph, window), routes
+    emission = Emission(maps, queries, temperature, scale, sinkhorn, threads)
+    return culling, emission, WindowChain(graph, window), routes
 
 
 class _Outcome:
@@ -363,6 +435,17 @@ class _Outcome:
         self.best_node = np.full((num_routes, steps), -1, dtype=np.int64)
         self.num_candidates = np.zeros((num_routes, steps), dtype=np.int64)
         self.evidence = np.full(num_routes, -np.log(num_nodes))
+
+    @classmethod
+    def joined(cls, parts: list[_Outcome], routes: np.ndarray) -> _Outcome:
+        """The outcome of all ``routes`` (R, T) from those of consecutive parts of them."""
+        if len(parts) == 1:
+            return parts[0]
+        out = cls.__new__(cls)
+        out.routes, out.overlap = routes, parts[0].overlap
+        for name in ("success", "best_node", "num_candidates", "evidence"):
+            setattr(out, name, np.concatenate([getattr(part, name) for part in parts]))
+        return out
 
     def add_evidence(self, total: np.ndarray, shift: np.ndarray, routes: slice | np.ndarray = slice(None)) -> None:
         with np.errstate(divide="ignore"):
@@ -388,11 +471,21 @@ def _dense_step(chain: WindowChain, emission: Emission, routes, step: int, alpha
         block, weight = emission.block(routes[:, step]), emission.weight(routes[:, step])
     else:
         weight = emission.sequence_weight(block)
-    log_e = np.take(block, chain.last[chain.level(step)], axis=1)
-    shift = log_e.max(axis=1)
-    new = np.exp(log_e - shift[:, None])
+    if step == 0 and chain.nodes_in_order:
+        new = block if block.flags.writeable else block.copy()
+    else:
+        new = np.take(block, chain.last[chain.level(step)], axis=1)
+    shift = new.max(axis=1)
+    new -= shift[:, None]
+    np.exp(new, out=new)
     if step > 0:
-        new *= (chain.into[chain.transition(step)] @ alpha.T).T
+        into = chain.transition(step)
+        if chain.parent[into] is not None:  # one parent per state: alpha_t = e_t * alpha_{t-1}[parent] * share
+            prior = np.take(alpha, chain.parent[into], axis=1)
+            prior *= chain.share[into]
+        else:
+            prior = (chain.into[into] @ alpha.T).T
+        new *= prior
     total = new.sum(axis=1)
     out.add_evidence(total, shift + weight)
     new /= np.where(total > 0, total, 1.0)[:, None]
@@ -401,8 +494,11 @@ def _dense_step(chain: WindowChain, emission: Emission, routes, step: int, alpha
 
 def _cull_dense(alpha: np.ndarray, counts: np.ndarray, keep: np.ndarray) -> np.ndarray:
     """Zero all but the ``keep[r]`` most probable windows of each route r of alpha (R, S) (ties: lower ids)."""
-    for r in np.flatnonzero(keep < counts):
-        alpha[r, ~_top_mask(alpha[r], int(keep[r]))] = 0.0
+    over = np.flatnonzero(keep < counts)
+    if len(over) == len(alpha):  # every route over its quota (the first step): in place
+        alpha *= _top_rows(alpha, keep)
+    elif len(over):
+        alpha[over] *= _top_rows(alpha[over], keep[over])
     return np.minimum(counts, keep)
 
 
@@ -420,17 +516,21 @@ def _flat_filter(chain: WindowChain, emission: Emission, routes, first_step: int
             size = move.shape[1]
             keys, merged = np.unique(route.astype(np.int64) * size + window, return_inverse=True)
             prob = np.bincount(merged, weights=prob, minlength=len(keys))
-            route, window = keys // size, keys % size
+            route, window = np.divmod(keys, size)
         log_e = emission.pairs(routes[route, step], chain.last[chain.level(step)][window])
         starts = np.flatnonzero(np.r_[True, route[1:] != route[:-1]]) if len(route) else np.zeros(0, np.int64)
-        owners = route[starts]
+        lengths, owners = np.diff(np.r_[starts, len(route)]), route[starts]
         shift = np.maximum.reduceat(log_e, starts) if len(route) else np.zeros(0)
-        prob *= np.exp(log_e - np.repeat(shift, np.diff(np.r_[starts, len(route)])))
+        log_e -= np.repeat(shift, lengths)
+        prob *= np.exp(log_e, out=log_e)
         total = np.add.reduceat(prob, starts) if len(route) else np.zeros(0)
-        out.evidence[np.setdiff1d(np.arange(num_routes), owners)] = -np.inf
+        dead = np.ones(num_routes, dtype=bool)
+        dead[owners] = False
+        out.evidence[dead] = -np.inf
         out.add_evidence(total, shift + emission.weight(routes[owners, step]), owners)
-        prob /= np.repeat(np.where(total > 0, total, 1.0), np.diff(np.r_[starts, len(route)]))
-        counts = np.bincount(route, minlength=num_routes)
+        prob /= np.repeat(np.where(total > 0, total, 1.0), lengths)
+        counts = np.zeros(num_routes, dtype=np.int64)
+        counts[owners] = lengths
         keep = keep_count(counts, culling, min_candidates)
         if (keep < counts).any():
             kept = _keep_most_probable(prob, counts, keep)
@@ -447,29 +547,37 @@ def _flat_filter(chain: WindowChain, emission: Emission, routes, first_step: int
 def _keep_most_probable(prob: np.ndarray, counts: np.ndarray, keep: np.ndarray) -> np.ndarray:
     """Mask of the ``keep[r]`` most probable candidates of each route r (flat, sorted by route, then window id).
 
-    The cut of each route over its quota by ``np.partition``; equal probabilities at the cut keep the lower window id.
+    The routes over their quota are laid out as rows padded with -inf and cut by ``_top_rows``: equal
+    probabilities at the cut keep the lower window id.
     """
     mask = np.ones(len(prob), dtype=bool)
-    starts = np.cumsum(counts) - counts
     over = np.flatnonzero(keep < counts)
-    if counts[over].sum() > 1000 * len(over):  # long segments: a partition each
-        for r in over:
-            mask[starts[r] : starts[r] + counts[r]] = _top_mask(prob[starts[r] : starts[r] + counts[r]], int(keep[r]))
+    if not len(over):
         return mask
-    ids = np.concatenate([np.arange(starts[r], starts[r] + counts[r]) for r in over])  # many short ones: one sort
-    order = ids[np.lexsort((-prob[ids], np.repeat(over, counts[over])))]  # stable: equals stay in window order
-    rank = np.arange(len(order)) - np.repeat(np.cumsum(counts[over]) - counts[over], counts[over])
-    mask[order] = rank < np.repeat(keep[over], counts[over])
+    at = np.flatnonzero(np.repeat(keep < counts, counts))  # the candidates of those routes, in order
+    row, col = np.repeat(np.arange(len(over)), counts[over]), ragged_arange(counts[over])
+    padded = np.full((len(over), int(counts[over].max())), -np.inf)
+    padded[row, col] = prob[at]
+    mask[at] = _top_rows(padded, keep[over])[row, col]
     return mask
 
 
-def _top_mask(values: np.ndarray, keep: int) -> np.ndarray:
-    """Mask of the ``keep`` largest of ``values`` (n,); equals at the cut: the first ones."""
-    if keep <= 0:
-        return np.zeros(len(values), dtype=bool)
-    cut = np.partition(values, len(values) - keep)[len(values) - keep]
+def _top_rows(values: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Mask (n, C) of the ``keep[i]`` largest entries of each row i of values (n, C); equals at the cut: the first.
+
+    One row-wise sort finds every row's cut (numpy's SIMD sort; a partition per row in a Python loop cost 5-10x
+    more at 500 routes); ties at the cut, rare with continuous probabilities, are resolved by a running count."""
+    width = values.shape[1]
+    keep = np.asarray(keep, dtype=np.int64)
+    cut = np.sort(values, axis=1)[np.arange(len(values)), np.clip(width - keep, 0, width - 1)][:, None]
     mask = values > cut
-    mask[np.flatnonzero(values == cut)[: keep - int(mask.sum())]] = True
+    need = keep - mask.sum(axis=1)  # entries equal to the cut still to take
+    equal = values == cut
+    tied = np.flatnonzero(equal.sum(axis=1) > need)
+    if len(tied):  # more equals than places: the first ones in column order
+        equal[tied] &= np.cumsum(equal[tied], axis=1) <= need[tied, None]
+    mask |= equal
+    mask[keep <= 0] = False
     return mask
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from geoloc.errors import InputError
-from geoloc.evaluation.route_hmm import Emission, filter_route, hmm_route_localization
+from geoloc.evaluation.route_hmm import Emission, _keep_most_probable, _top_rows, filter_route, hmm_route_localization
 from geoloc.evaluation.route_localization import route_localization
 from geoloc.evaluation.route_method import RouteMethod, localize_routes
 from tests.evaluation.test_route_localization import chain_grid, random_graph, random_walks
@@ -187,6 +187,42 @@ def test_culling_keeps_the_most_probable_windows():
                                min_candidates=4))
     kept = {tuple(w) for w in culled[0][0].tolist()}
     assert kept == {tuple(w) for w in full[0][0][np.argsort(-full[0][1], kind="stable")[:8]].tolist()}
+
+
+def test_the_cut_keeps_the_largest_and_the_first_of_equals():
+    values = np.array([[0.1, 0.5, 0.5, 0.2, 0.5], [3.0, 1.0, 2.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0]])
+    mask = _top_rows(values, np.array([2, 1, 3]))
+    np.testing.assert_array_equal(mask, [[0, 1, 1, 0, 0], [1, 0, 0, 0, 0], [1, 1, 1, 0, 0]])
+    np.testing.assert_array_equal(_top_rows(values[:1], np.array([0])), [[0, 0, 0, 0, 0]])
+    # flat candidates sorted by route: route 0 keeps 2 of 4 (its tie at 0.3 goes to the earlier one), route 1 all
+    prob = np.array([0.3, 0.1, 0.3, 0.9, 0.4, 0.6])
+    kept = _keep_most_probable(prob, np.array([4, 2]), np.array([2, 2]))
+    np.testing.assert_array_equal(kept, [True, False, False, True, True, True])
+
+
+def test_threads_split_the_routes_without_changing_the_result():
+    rng = np.random.default_rng(8)
+    ptr, idx = chain_grid(16, 16)
+    maps = rng.normal(size=(256, 4))
+    queries = maps + 0.8 * rng.normal(size=maps.shape)
+    routes = random_walks(rng, ptr, idx, 300, 8)
+    args = dict(temperature=0.2, culling=50, min_candidates=20, overlap=3, sinkhorn=1)
+    one = hmm_route_localization(maps, queries, ptr, idx, routes, threads=1, **args)
+    for threads in (2, 3):
+        split = hmm_route_localization(maps, queries, ptr, idx, routes, threads=threads, **args)
+        np.testing.assert_array_equal(split.num_candidates, one.num_candidates)
+        np.testing.assert_array_equal(split.best_node, one.best_node)
+        np.testing.assert_array_equal(split.success, one.success)
+        np.testing.assert_allclose(split.log_evidence, one.log_evidence, rtol=1e-12)
+    # the emission's blocks (128 maps each here) shared out to threads give the same normalisers
+    many = rng.normal(size=(2048, 4))
+    noisy = many + 0.5 * rng.normal(size=many.shape)
+    for sinkhorn in (0, 1):
+        a, b = (Emission(many, noisy, 0.2, sinkhorn=sinkhorn, threads=t) for t in (1, 3))
+        np.testing.assert_array_equal(a.log_norm, b.log_norm)
+        assert a.scale == b.scale
+    with pytest.raises(InputError, match="threads must be a positive integer"):
+        hmm_route_localization(maps, queries, ptr, idx, routes, threads=0)
 
 
 def test_the_emission_scale_is_the_median_distance_to_the_nearest_query():
