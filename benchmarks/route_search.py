@@ -107,7 +107,7 @@ def published(folder: Path, model: str, repeats: int, no_culling: bool) -> None:
 def published_hmm(folder: Path, repeats: int) -> None:
     """The HMM search (the config's temperature and Sinkhorn iterations, 50 % culling) against the paper's on each
     published file: accuracy at steps 1, 3, 5, 10, 20, 40, the mean over steps 3-10, and wall / CPU seconds of both
-    in this process."""
+    in this process (the HMM on its default threads, one per core up to 4, and on one)."""
     from geoloc.evaluation.route_hmm import hmm_route_localization
     from geoloc.evaluation.route_method import HMMSettings
 
@@ -119,12 +119,23 @@ def published_hmm(folder: Path, repeats: int) -> None:
         paper, p_wall, p_cpu = timed(lambda a=args: route_localization(*a, culling=50), repeats)
         hmm, h_wall, h_cpu = timed(lambda a=args: hmm_route_localization(*a, temperature=temperature, culling=50,
                                                                          sinkhorn=sinkhorn), repeats)
-        for name, r, wall, cpu in (("paper", paper, p_wall, p_cpu), ("hmm", hmm, h_wall, h_cpu)):
+        one, o_wall, o_cpu = timed(lambda a=args: hmm_route_localization(*a, temperature=temperature, culling=50,
+                                                                         sinkhorn=sinkhorn, threads=1), repeats)
+        assert np.array_equal(one.success, hmm.success), "the HMM's verdicts depend on its thread count"
+        rows = (("paper", paper, p_wall, p_cpu), (f"hmm ({_threads()} threads)", hmm, h_wall, h_cpu),
+                ("hmm (1 thread)", one, o_wall, o_cpu))
+        for name, r, wall, cpu in rows:
             acc = r.accuracy
             print(f"| {model} | {name} | " + " | ".join(f"{acc[s - 1]:.1f}" for s in steps)
                   + f" | {acc[2:10].mean():.1f} | {wall:.2f} s / {cpu:.2f} s |")
         print(f"  {model}: steps 3-10 {np.mean(hmm.accuracy[2:10] - paper.accuracy[2:10]):+.2f} on average, "
               f"smallest difference at any step {np.min(hmm.accuracy - paper.accuracy):+.1f}")
+
+
+def _threads() -> int:
+    from geoloc.evaluation.route_hmm import _thread_count
+
+    return _thread_count(None)
 
 
 def synthetic(grid: int, block: int, repeats: int, seed: int = 0) -> None:
