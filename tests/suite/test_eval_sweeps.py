@@ -1,4 +1,9 @@
-"""The evaluation-only sweeps (embedding_dim, culling) as real geoloc-eval multiruns on one tiny checkpoint."""
+"""The evaluation-only sweeps (embedding_dim, culling) as real geoloc-eval multiruns on one tiny checkpoint.
+
+Each multirun runs through geoloc-eval's Hydra entry in this process (``tests/in_process.py``: the basic launcher
+runs its jobs one after the other, as in a subprocess, without a fresh interpreter's torch and Lightning imports);
+test_eval_app.py runs a geoloc-eval multirun as a subprocess.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +12,8 @@ import json
 import pytest
 from omegaconf import OmegaConf
 
-from tests.suite.sweep_runs import ONE_AREA, TINY, run_app, run_report, sweep_rows
+from tests.in_process import run_app_here
+from tests.suite.sweep_runs import ONE_AREA, TINY, run_report, sweep_rows
 
 pytestmark = pytest.mark.slow
 
@@ -17,7 +23,7 @@ EVAL_TINY = ["data.num_workers=0", "progress=false", "figures.enabled=false", *O
 @pytest.fixture(scope="module")
 def checkpoint(prepared_dataset, tmp_path_factory):
     """One tiny pixel-to-point* run with its best checkpoint (validation on one batch picks it), trained by
-    geoloc-train's task in this process (the sweeps under test are the geoloc-eval command lines below)."""
+    geoloc-train's task in this process."""
     import torch
 
     from geoloc.apps.train import train
@@ -37,7 +43,7 @@ def checkpoint(prepared_dataset, tmp_path_factory):
 
 
 def run_eval_sweep(name: str, checkpoint, dataset, out):
-    run_app("eval", "-m", f"sweep={name}", f"ckpt_path={checkpoint}", f"dataset_dir={dataset}", *EVAL_TINY,
+    run_app_here("eval", "-m", f"sweep={name}", f"ckpt_path={checkpoint}", f"dataset_dir={dataset}", *EVAL_TINY,
             f"paths.output_root={out}")
     [folder] = list((out / "eval" / "multirun").glob(f"*/{name}"))
     assert folder.parent.name.startswith("run.best-")  # named after the checkpoint's run folder

@@ -2,7 +2,9 @@
 
 Two trials at ``sweep_runs.TINY`` sizes (one training batch, one validation batch so that val/recall@1, the
 optimised metric, is measured; no test stage), then the same command with n_trials=3, which must run only the
-third trial on the stored study; geoloc-report lists the three.
+third trial on the stored study; geoloc-report lists the three. The first search runs through geoloc-train's Hydra
+entry in this process (``tests/in_process.py``: one interpreter's torch and Lightning imports fewer); the resumed
+one is the command line in a fresh process, which has nothing but the stored study to go on from.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from tests.conftest import compose_config
+from tests.in_process import run_app_here
 from tests.suite.sweep_runs import TINY, run_app
 
 # TINY with one validation batch and the CSV logger (the trials' values are checked against what the jobs logged)
@@ -30,9 +33,10 @@ def logged_val_recall(job) -> float:
     return float(values[-1])
 
 
-def search(dataset, out, n_trials: int):
-    run_app("train", "hparams_search=safa_pol_optuna", f"hydra.sweeper.n_trials={n_trials}", *SEARCH_TINY,
-            f"dataset_dir={dataset}", f"paths.output_root={out}")
+def search(dataset, out, n_trials: int, *, in_process: bool = False):
+    run = run_app_here if in_process else run_app
+    run("train", "hparams_search=safa_pol_optuna", f"hydra.sweeper.n_trials={n_trials}", *SEARCH_TINY,
+        f"dataset_dir={dataset}", f"paths.output_root={out}")
     folder = out / "train" / "multirun" / "safa_pol_optuna"
     study = optuna.load_study(study_name="safa_pol_optuna", storage=f"sqlite:///{folder / 'optuna.db'}")
     return folder, study.get_trials()
@@ -69,7 +73,7 @@ def test_optuna_search_trains_its_trials_resumes_from_its_study_and_is_reported(
     from geoloc.report.trials import read_search
 
     out = tmp_path / "outputs"
-    folder, trials = search(prepared_dataset, out, n_trials=2)
+    folder, trials = search(prepared_dataset, out, n_trials=2, in_process=True)
     assert [t.state for t in trials] == [optuna.trial.TrialState.COMPLETE] * 2
     found = read_search(folder)
     for trial, row in zip(trials, found.trials, strict=True):

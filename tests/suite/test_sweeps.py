@@ -1,9 +1,11 @@
-"""Every training sweep file runs as a real multirun (one subprocess each, tiny sizes) and writes one job per row.
+"""Every training sweep file runs as a real multirun (tiny sizes) and writes one job per row.
 
-Run as ``python -m geoloc.apps.train -m sweep=<name>`` at ``sweep_runs.TINY`` sizes on the prepared
-small city: every job trains one batch and tests on the full area(s), so each folder holds the
-metrics.json that geoloc-report reads. The rows' own settings (sampling counts, widths) are checked by
-test_experiments.py; here the tiny overrides replace the point counts, everything else is the row's.
+Run as ``geoloc-train -m sweep=<name>`` at ``sweep_runs.TINY`` sizes on the prepared small city, through the
+app's own Hydra entry in this process (``tests/in_process.py``: the nine multiruns share this interpreter's torch
+and Lightning imports; test_launchers.py runs the command line as a subprocess): every job trains one batch and
+tests on the full area(s), so each folder holds the metrics.json that geoloc-report reads. The rows' own settings
+(sampling counts, widths) are checked by test_experiments.py; here the tiny overrides replace the point counts,
+everything else is the row's.
 """
 
 from __future__ import annotations
@@ -14,8 +16,9 @@ import re
 import pytest
 from omegaconf import OmegaConf
 
+from tests.in_process import run_app_here
 from tests.suite.paper_rows import DELTAS, MODELS
-from tests.suite.sweep_runs import EXPERIMENTS, ONE_AREA, QUICK_COMPLEXITY, TINY, run_app, run_report, sweep_rows
+from tests.suite.sweep_runs import EXPERIMENTS, ONE_AREA, QUICK_COMPLEXITY, TINY, run_report, sweep_rows
 
 pytestmark = pytest.mark.slow
 
@@ -32,7 +35,7 @@ REPLACED = {"data.sampling.num_points"}
 
 def run_sweep(name: str, dataset, tmp_path, *extra: str):
     out = tmp_path / "outputs"
-    run_app("train", "-m", f"sweep={name}", *TINY, *TRAIN_SWEEPS[name], *extra, f"dataset_dir={dataset}",
+    run_app_here("train", "-m", f"sweep={name}", *TINY, *TRAIN_SWEEPS[name], *extra, f"dataset_dir={dataset}",
             f"paths.output_root={out}")
     return out / "train" / "multirun" / name
 
@@ -97,7 +100,7 @@ def test_a_failing_row_is_recorded_the_others_run_and_the_report_lists_it(prepar
     """A row that is bad input (model.upsample on model=add) fails alone; the sweep goes on; geoloc-report says why."""
     out = tmp_path / "outputs"
     with pytest.raises(AssertionError, match="failed"):  # Hydra ends a sweep with a failed job in error
-        run_app("train", "-m", "sweep=fusion", "experiment=paper/fusion/add,paper/fusion/pixel_to_point_upsampled",
+        run_app_here("train", "-m", "sweep=fusion", "experiment=paper/fusion/add,paper/fusion/pixel_to_point_upsampled",
                 "++model.upsample=true", *TINY, *ONE_AREA, f"dataset_dir={prepared_dataset}",
                 f"paths.output_root={out}")
     folder = out / "train" / "multirun" / "fusion"
