@@ -514,8 +514,7 @@ def _flat_filter(chain: WindowChain, emission: Emission, routes, first_step: int
         route, window, prob = np.repeat(route, degree), children.indices, np.repeat(prob, degree) * children.data
         if step >= chain.window:  # windows that drop different first nodes merge; while they grow, a child is unique
             size = move.shape[1]
-            keys, merged = np.unique(route.astype(np.int64) * size + window, return_inverse=True)
-            prob = np.bincount(merged, weights=prob, minlength=len(keys))
+            keys, prob = _merge(route.astype(np.int64) * size + window, prob)
             route, window = np.divmod(keys, size)
         log_e = emission.pairs(routes[route, step], chain.last[chain.level(step)][window])
         starts = np.flatnonzero(np.r_[True, route[1:] != route[:-1]]) if len(route) else np.zeros(0, np.int64)
@@ -542,6 +541,23 @@ def _flat_filter(chain: WindowChain, emission: Emission, routes, first_step: int
         walks[alive] = chain.walk(step, window[top[alive]])
         out.record(step, counts, walks, alive)
         bar.update(1)
+
+
+def _merge(keys: np.ndarray, prob: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct keys (n,) int64 >= 0, sorted, and the sum of ``prob`` over each, in input order (the bits of
+    ``np.bincount``). One sort of the keys packed with their positions (numpy's SIMD sort of int64 values is ~3x
+    its argsort, which ``np.unique`` runs), else a stable argsort where the keys are too large to pack."""
+    if not len(keys):
+        return keys, prob
+    bits = max(1, (len(keys) - 1).bit_length())
+    if int(keys.max()) < 1 << (62 - bits):
+        packed = np.sort((keys << bits) | np.arange(len(keys)))
+        ordered, order = packed >> bits, packed & ((1 << bits) - 1)
+    else:
+        order = np.argsort(keys, kind="stable")
+        ordered = keys[order]
+    starts = np.flatnonzero(np.r_[True, ordered[1:] != ordered[:-1]])
+    return ordered[starts], np.add.reduceat(prob[order], starts)
 
 
 def _keep_most_probable(prob: np.ndarray, counts: np.ndarray, keep: np.ndarray) -> np.ndarray:
