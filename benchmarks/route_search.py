@@ -106,8 +106,9 @@ def published(folder: Path, model: str, repeats: int, no_culling: bool) -> None:
 
 def published_hmm(folder: Path, repeats: int) -> None:
     """The HMM search (the config's temperature and Sinkhorn iterations, 50 % culling) against the paper's on each
-    published file: accuracy at steps 1, 3, 5, 10, 20, 40, the mean over steps 3-10, and wall / CPU seconds of both
-    in this process (the HMM on its default threads, one per core up to 4, and on one)."""
+    published file: accuracy at steps 1, 3, 5, 10, 20, 40, the mean over steps 3-10, and the best wall / CPU seconds
+    of ``repeats`` interleaved rounds in this process (the HMM on its default threads, one per core up to 4, and on
+    one)."""
     from geoloc.evaluation.route_hmm import hmm_route_localization
     from geoloc.evaluation.route_method import HMMSettings
 
@@ -116,15 +117,23 @@ def published_hmm(folder: Path, repeats: int) -> None:
     for model in ("2d", "2dsafapolar", "dgcnn2to3"):
         f = read_embeddings(folder / f"unionsquare5k_{model}.npz")
         args = (f.map_embeddings, f.query_embeddings, f.neighbor_ptr, f.neighbor_idx, f.test_routes)
-        paper, p_wall, p_cpu = timed(lambda a=args: route_localization(*a, culling=50), repeats)
-        hmm, h_wall, h_cpu = timed(lambda a=args: hmm_route_localization(*a, temperature=temperature, culling=50,
-                                                                         sinkhorn=sinkhorn), repeats)
-        one, o_wall, o_cpu = timed(lambda a=args: hmm_route_localization(*a, temperature=temperature, culling=50,
-                                                                         sinkhorn=sinkhorn, threads=1), repeats)
+        searches = {
+            "paper": lambda a=args: route_localization(*a, culling=50),
+            f"hmm ({_threads()} threads)": lambda a=args: hmm_route_localization(
+                *a, temperature=temperature, culling=50, sinkhorn=sinkhorn),
+            "hmm (1 thread)": lambda a=args: hmm_route_localization(
+                *a, temperature=temperature, culling=50, sinkhorn=sinkhorn, threads=1),
+        }
+        # interleaved: each round runs every search once, so a drift of the machine's speed hits all of them
+        results, best = {}, {name: (np.inf, np.inf) for name in searches}
+        for _ in range(repeats):
+            for name, search in searches.items():
+                results[name], wall, cpu = timed(search, 1)
+                best[name] = min(best[name], (wall, cpu))
+        paper, hmm, one = results.values()
         assert np.array_equal(one.success, hmm.success), "the HMM's verdicts depend on its thread count"
-        rows = (("paper", paper, p_wall, p_cpu), (f"hmm ({_threads()} threads)", hmm, h_wall, h_cpu),
-                ("hmm (1 thread)", one, o_wall, o_cpu))
-        for name, r, wall, cpu in rows:
+        for name, r in results.items():
+            wall, cpu = best[name]
             acc = r.accuracy
             print(f"| {model} | {name} | " + " | ".join(f"{acc[s - 1]:.1f}" for s in steps)
                   + f" | {acc[2:10].mean():.1f} | {wall:.2f} s / {cpu:.2f} s |")
