@@ -14,6 +14,7 @@ import pytest
 
 from geoloc.apps.demo import choose_precision, default_dataset_dir
 from geoloc.report.demo_report import MODEL_LABELS, comparison, side_by_side_table, verdict
+from tests.in_process import run_app_here
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -35,17 +36,23 @@ def _listed(key: str, overrides: list[str]) -> str:
     return f"{key}=[" + ",".join(f"'{o}'" for o in overrides) + "]"
 
 
-def _demo(tmp_path: Path, *extra: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "geoloc.apps.demo", f"paths.output_root={tmp_path / 'outputs'}",
-           f"paths.data_root={tmp_path / 'datasets'}", _listed("prepare_overrides", TINY_CITY),
-           _listed("train_overrides", TINY_TRAINING), "precision=32-true", *extra]
+def _demo(tmp_path: Path, *extra: str, in_process: bool = False) -> subprocess.CompletedProcess:
+    """geoloc-demo at the tiny sizes, as a command line, or with ``in_process`` through its Hydra entry in this
+    process (tests/in_process.py: its stages are subprocesses all the same; one interpreter's imports fewer)."""
+    args = [f"paths.output_root={tmp_path / 'outputs'}", f"paths.data_root={tmp_path / 'datasets'}",
+            _listed("prepare_overrides", TINY_CITY), _listed("train_overrides", TINY_TRAINING), "precision=32-true",
+            *extra]
+    if in_process:
+        return run_app_here("demo", *args, check=False)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
-    return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    return subprocess.run([sys.executable, "-m", "geoloc.apps.demo", *args], cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=600)
 
 
 @pytest.mark.slow
 def test_demo_end_to_end_then_reused(tmp_path):
-    done = _demo(tmp_path)
+    """Through geoloc-demo's Hydra entry in this process; the failed-training test below runs its command line."""
+    done = _demo(tmp_path, in_process=True)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     out = tmp_path / "outputs" / "demo"
     for stage in ("prepare: done in", "train safa_pol: done in", "train pixel_to_point: done in", "report: done in"):
@@ -86,7 +93,7 @@ def test_demo_end_to_end_then_reused(tmp_path):
     # its last checkpoint (a multirun of one job: nothing left to fit, it tests again), and writes the same summary
     record = out / "safa_pol" / "demo_stage.json"
     record.write_text(json.dumps({**json.loads(record.read_text()), "finished": False}))
-    again = _demo(tmp_path)
+    again = _demo(tmp_path, in_process=True)
     assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
     assert "train pixel_to_point: reused the finished run of the same settings" in again.stdout
     assert "train safa_pol: resuming" in again.stdout and "train safa_pol: done in" in again.stdout

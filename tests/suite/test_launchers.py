@@ -2,7 +2,9 @@
 
 Under SLURM each sweep job is one Lightning DDP run: hydra/launcher=slurm starts one task per GPU
 (tasks_per_node = gpus_per_node) on each of its nodes and trainer=slurm reads devices and num_nodes from
-SLURM's variables. The mapping is checked here up to the sbatch file submitit would submit.
+SLURM's variables. The mapping is checked here up to the sbatch file submitit would submit. The sweeps start
+through geoloc-train's Hydra entry in this process (``tests/in_process.py``), so that only the launchers' own
+processes pay torch's and Lightning's imports; test_ddp.py and test_resume.py run geoloc-train's command line.
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ import pytest
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
-from tests.suite.sweep_runs import ONE_AREA, TINY, run_app, sweep_rows
+from tests.in_process import run_app_here
+from tests.suite.sweep_runs import ONE_AREA, TINY, sweep_rows
 
 
 def _finished_jobs(folder) -> list[str]:
@@ -24,8 +27,14 @@ def _finished_jobs(folder) -> list[str]:
 @pytest.mark.slow
 def test_joblib_runs_a_sweeps_jobs_side_by_side(prepared_dataset, tmp_path):
     out = tmp_path / "outputs"
-    run_app("train", "-m", "sweep=optimizer", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", *TINY, *ONE_AREA,
-            f"dataset_dir={prepared_dataset}", f"paths.output_root={out}")
+    try:
+        run_app_here("train", "-m", "sweep=optimizer", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", *TINY,
+                     *ONE_AREA, f"dataset_dir={prepared_dataset}", f"paths.output_root={out}")
+    finally:  # joblib keeps its loky workers for a next call, which does not come in this process
+        from joblib.externals.loky import reusable_executor
+
+        if reusable_executor._executor is not None:
+            reusable_executor._executor.shutdown(wait=True)
     folder = out / "train" / "multirun" / "optimizer"
     assert _finished_jobs(folder) == [f"{i}_{r.rsplit('/', 1)[1]}" for i, r in enumerate(sweep_rows("optimizer"))]
     adam = OmegaConf.load(next(folder.glob("0_safa_adam*")) / ".hydra" / "config.yaml")
@@ -35,9 +44,9 @@ def test_joblib_runs_a_sweeps_jobs_side_by_side(prepared_dataset, tmp_path):
 @pytest.mark.slow
 def test_submitit_local_runs_each_job_as_a_submitit_job(prepared_dataset, tmp_path):
     out = tmp_path / "outputs"
-    run_app("train", "-m", "sweep=semantic_label", "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10",
-            "hydra.launcher.cpus_per_task=1", *TINY, *ONE_AREA, f"dataset_dir={prepared_dataset}",
-            f"paths.output_root={out}")
+    run_app_here("train", "-m", "sweep=semantic_label", "hydra/launcher=submitit_local",
+                 "hydra.launcher.timeout_min=10", "hydra.launcher.cpus_per_task=1", *TINY, *ONE_AREA,
+                 f"dataset_dir={prepared_dataset}", f"paths.output_root={out}")
     folder = out / "train" / "multirun" / "semantic_label"
     assert _finished_jobs(folder) == ["0_without", "1_with"]
     with_labels = OmegaConf.load(next(folder.glob("1_with*")) / ".hydra" / "config.yaml")

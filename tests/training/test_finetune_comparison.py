@@ -1,4 +1,10 @@
-"""benchmarks/finetune_comparison.py at tiny sizes: its stages run, its table is geoloc-eval's numbers."""
+"""benchmarks/finetune_comparison.py at tiny sizes: its stages run, its table is geoloc-eval's numbers.
+
+The script's geoloc-train and geoloc-eval commands run through their apps' Hydra entries in this process
+(``tests/in_process.AppsHere`` in place of its ``subprocess``: five interpreters fewer, ~11 s CPU each); the
+commands are still the script's own, and each app's command line is tested as a subprocess elsewhere
+(tests/training/test_ddp.py, tests/evaluation/test_eval_app.py).
+"""
 
 from __future__ import annotations
 
@@ -9,6 +15,7 @@ import pytest
 
 from geoloc.apps.train import train
 from tests.conftest import compose_config
+from tests.in_process import AppsHere
 from tests.training.runs import REPO
 
 # experiment=demo/safa_pol shrunk: ResNet18 cut after layer3 as at the demo scale, 8 channels, 32 x 64 panoramas,
@@ -27,13 +34,15 @@ def load_script():
 
 
 @pytest.mark.slow
-def test_the_comparison_runs_its_three_arms_and_tabulates_geoloc_eval(tiny_generated, tmp_path):
+def test_the_comparison_runs_its_three_arms_and_tabulates_geoloc_eval(tiny_generated, tmp_path, monkeypatch):
     cfg = compose_config("train", [f"dataset_dir={tiny_generated}", "experiment=demo/safa_pol", *TINY,
                                    "trainer.max_epochs=1"], output_dir=tmp_path / "source")
     train(cfg)
     source = tmp_path / "source" / "run" / "checkpoints" / "best.ckpt"
     out = tmp_path / "comparison"
     script = load_script()
+    apps = AppsHere()
+    monkeypatch.setattr(script, "subprocess", apps)
     result = script.main(["--model", "safa_pol", "--source", str(source), "--dataset", str(tiny_generated),
                           "--epochs", "1", "--out", str(out), *[f"--train-override={o}" for o in TINY],
                           "--train-override=scheduler.warmup.epochs=0",  # one epoch: no room for a warm-up epoch
@@ -53,6 +62,7 @@ def test_the_comparison_runs_its_three_arms_and_tabulates_geoloc_eval(tiny_gener
         assert row["metrics"]["areas"]["test_grid"]["route@10"] == pytest.approx(routes[9])
     table = (out / "comparison.md").read_text()
     assert table.count("| zero-shot |") == 4 and "| fine-tuned | 1 |" in table and "| from scratch | 1 |" in table
+    assert [c[2] for c in apps.commands] == ["geoloc.apps.train"] * 2 + ["geoloc.apps.eval"] * 3
     commands = (out / "commands.sh").read_text()
     assert "geoloc-train experiment=finetune/demo_safa_pol init_from=" in commands
     assert commands.count("geoloc-eval") == 3
@@ -61,6 +71,7 @@ def test_the_comparison_runs_its_three_arms_and_tabulates_geoloc_eval(tiny_gener
     again = script.main(["--model", "safa_pol", "--source", str(source), "--dataset", str(tiny_generated),
                          "--epochs", "1", "--out", str(out)])
     assert again["rows"] == [{**r, "train_seconds": None} for r in result["rows"]]
+    assert len(apps.commands) == 5
 
 
 @pytest.mark.parametrize("model", ["pixel_to_point", "safa_pol"])
