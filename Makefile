@@ -20,9 +20,10 @@ $(STAMP):
 
 # Two pytest-xdist workers (a file per worker at a time, so a module's fixtures are built once): the suite is mostly
 # single-threaded, and a 2-core machine runs two tests at once. TEST_WORKERS=0 runs it in one process.
+# --no-loadscope-reorder: the files in collection order, which tests/conftest.py sorts longest first.
 TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

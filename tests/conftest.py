@@ -57,6 +57,65 @@ def pytest_configure(config: pytest.Config) -> None:
         compileall.compile_dir(REPO / folder, quiet=2, workers=1)
 
 
+# -- the longest files first -------------------------------------------------------------------------------------
+# make test hands whole files to its two workers (--dist loadfile) in collection order (--no-loadscope-reorder;
+# xdist's default order, most tests first, put the one- and two-test files of 40-120 s last, where one worker ran
+# them while the other had finished). Longest first, the run ends on short files. A file's length: its seconds in
+# the last run (written to pytest's cache, .pytest_cache/), else those of the slowest files in the 2026-12-17 run
+# (commit d2d8f1e, the call phases of its 25 slowest tests), else an estimate from its slow-marked tests. Only the
+# order depends on these numbers.
+FILE_SECONDS = "geoloc/file_seconds"
+KNOWN_SECONDS = {
+    "tests/suite/test_sweeps.py": 315, "tests/demo/test_demo.py": 132,
+    "tests/training/test_finetune_comparison.py": 124, "tests/apps/test_schemas.py": 105,
+    "tests/suite/test_launchers.py": 95, "tests/benchmarks/test_gpu_check.py": 76, "tests/prepare/test_prepare.py": 62,
+    "tests/suite/test_hparams_search.py": 59, "tests/training/test_ddp.py": 56, "tests/suite/test_eval_sweeps.py": 51,
+    "tests/training/test_resume.py": 48, "tests/benchmarks/test_fixed_budget.py": 43,
+    "tests/training/test_ddp_consistency.py": 34,
+}
+SLOW_FUNCTION_SECONDS, TEST_SECONDS = 10.0, 0.2  # the estimate: "slow" marks tests over ~10 s
+
+
+def _file(nodeid: str) -> str:
+    return nodeid.split("::", 1)[0]
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    cache = getattr(config, "cache", None)
+    measured = cache.get(FILE_SECONDS, {}) if cache is not None else {}
+    estimate: dict[str, float] = {}
+    slow: set[tuple[str, str]] = set()  # (file, test function): a parametrized slow test counts once
+    for item in items:
+        file = _file(item.nodeid)
+        estimate[file] = estimate.get(file, 0.0) + TEST_SECONDS
+        if item.get_closest_marker("slow"):
+            slow.add((file, getattr(item, "originalname", item.name)))
+    for file, _ in slow:
+        estimate[file] += SLOW_FUNCTION_SECONDS
+
+    def seconds(file: str) -> float:
+        return float(measured.get(file, KNOWN_SECONDS.get(file, estimate[file])))
+
+    order = sorted(estimate, key=lambda f: -seconds(f))  # stable: ties keep their collection order
+    rank = {f: i for i, f in enumerate(order)}
+    items.sort(key=lambda item: rank[_file(item.nodeid)])  # stable: a file's tests keep their order
+
+
+_seconds: dict[str, float] = {}
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    """Each file's seconds (setup, call and teardown), in the process that writes the cache (not an xdist worker)."""
+    _seconds[_file(report.nodeid)] = _seconds.get(_file(report.nodeid), 0.0) + report.duration
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    cache = getattr(session.config, "cache", None)
+    if cache is None or hasattr(session.config, "workerinput") or not _seconds:
+        return
+    cache.set(FILE_SECONDS, {**cache.get(FILE_SECONDS, {}), **{f: round(s, 2) for f, s in _seconds.items()}})
+
+
 @pytest.fixture(autouse=True)
 def one_torch_thread():
     """One intra-op thread in every test: on a shared 2-core machine torch's thread pool spins, and tiny ops ran
