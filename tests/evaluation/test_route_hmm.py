@@ -159,20 +159,30 @@ def test_a_dead_end_loses_its_probability():
     assert result.success[0, [0, 1, 3]].all()
 
 
-def test_the_flat_filter_equals_the_dense_one_with_culling():
-    rng = np.random.default_rng(5)
-    ptr, idx = chain_grid(14, 14)
-    maps = rng.normal(size=(196, 4))
+def noisy_grid(seed: int, side: int, num_routes: int, steps: int):
+    """A one-way chain grid of side x side nodes, 4-D maps, queries 0.8 sigma off them, and random walks."""
+    rng = np.random.default_rng(seed)
+    ptr, idx = chain_grid(side, side)
+    maps = rng.normal(size=(side * side, 4))
     queries = maps + 0.8 * rng.normal(size=maps.shape)
-    routes = random_walks(rng, ptr, idx, 12, 9)
+    return rng, maps, queries, ptr, idx, random_walks(rng, ptr, idx, num_routes, steps)
+
+
+def assert_same_search(a, b) -> None:
+    """Two HMM searches with the same candidates and verdicts at every step, evidence equal to rounding."""
+    np.testing.assert_array_equal(a.num_candidates, b.num_candidates)
+    np.testing.assert_array_equal(a.best_node, b.best_node)
+    np.testing.assert_array_equal(a.success, b.success)
+    np.testing.assert_allclose(a.log_evidence, b.log_evidence, rtol=1e-12)
+
+
+def test_the_flat_filter_equals_the_dense_one_with_culling():
+    _, maps, queries, ptr, idx, routes = noisy_grid(5, 14, 12, 9)
     for culling, floor in ((50, 20), (30, 5), (100, 10)):
         args = dict(temperature=0.2, culling=culling, min_candidates=floor, overlap=3)
         dense = hmm_route_localization(maps, queries, ptr, idx, routes, dense_fraction=0.0, **args)
         flat = hmm_route_localization(maps, queries, ptr, idx, routes, dense_fraction=1.0, **args)
-        np.testing.assert_array_equal(flat.num_candidates, dense.num_candidates)
-        np.testing.assert_array_equal(flat.best_node, dense.best_node)
-        np.testing.assert_array_equal(flat.success, dense.success)
-        np.testing.assert_allclose(flat.log_evidence, dense.log_evidence, rtol=1e-12)
+        assert_same_search(flat, dense)
         assert (dense.num_candidates[:, 0] == int(196 * culling / 100)).all() or culling == 100
 
 
@@ -201,19 +211,11 @@ def test_the_cut_keeps_the_largest_and_the_first_of_equals():
 
 
 def test_threads_split_the_routes_without_changing_the_result():
-    rng = np.random.default_rng(8)
-    ptr, idx = chain_grid(16, 16)
-    maps = rng.normal(size=(256, 4))
-    queries = maps + 0.8 * rng.normal(size=maps.shape)
-    routes = random_walks(rng, ptr, idx, 300, 8)
+    rng, maps, queries, ptr, idx, routes = noisy_grid(8, 16, 300, 8)
     args = dict(temperature=0.2, culling=50, min_candidates=20, overlap=3, sinkhorn=1)
     one = hmm_route_localization(maps, queries, ptr, idx, routes, threads=1, **args)
     for threads in (2, 3):
-        split = hmm_route_localization(maps, queries, ptr, idx, routes, threads=threads, **args)
-        np.testing.assert_array_equal(split.num_candidates, one.num_candidates)
-        np.testing.assert_array_equal(split.best_node, one.best_node)
-        np.testing.assert_array_equal(split.success, one.success)
-        np.testing.assert_allclose(split.log_evidence, one.log_evidence, rtol=1e-12)
+        assert_same_search(hmm_route_localization(maps, queries, ptr, idx, routes, threads=threads, **args), one)
     # the emission's blocks (128 maps each here) shared out to threads give the same normalisers
     many = rng.normal(size=(2048, 4))
     noisy = many + 0.5 * rng.normal(size=many.shape)
