@@ -200,6 +200,24 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n\nTop-1 and route accuracy in % (validation: the best epoch's).\n"
 
 
+def prepare_default_city(out: Path) -> Path:
+    """Prepare (or reuse) the default synthetic city once, before any recipe starts: left to each recipe's
+    geoloc-train, two recipes would write the same dataset folder at once. Returns the dataset folder."""
+    from hydra import compose, initialize_config_dir
+
+    from geoloc.naming import CONF_DIR
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        dataset = Path(str(compose("prepare").dataset_dir)).resolve()
+    cmd = [sys.executable, "-m", "geoloc.apps.prepare", f"dataset_dir='{dataset}'",
+           f"hydra.run.dir='{out / 'prepare'}'"]
+    print(f"[fixed-budget] preparing the default synthetic city in {dataset} (reused if complete)", flush=True)
+    done = subprocess.run(cmd, cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    if done.returncode != 0:
+        raise InputError(f"geoloc-prepare of the default synthetic city failed (exit status {done.returncode})")
+    return dataset
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     recipes = load_recipes(args)
     out = Path(args.out or REPO / "outputs" / "fixed_budget" / datetime.now().strftime("%Y%m%d-%H%M%S")).resolve()
@@ -207,6 +225,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     dataset = Path(args.dataset_dir).expanduser().resolve() if args.dataset_dir else None
     if dataset is not None and not (dataset / "manifest.json").is_file():
         raise InputError(f"--dataset-dir {dataset}: no manifest.json (geoloc-prepare writes one)")
+    if dataset is None:
+        dataset = prepare_default_city(out)
     budget_s = max(1, round(args.budget_min * 60))
     cores = cores_for(len(recipes), args.threads) if args.pin != "never" else None
     if args.pin == "always" and cores is None:

@@ -92,3 +92,30 @@ def test_every_recipe_gets_the_chosen_precision_before_its_own_overrides(tmp_pat
                         "32-true")
     assert cmd.index("trainer.precision=32-true") < cmd.index("trainer.precision=bf16-mixed")  # the recipe wins
     assert "trainer.precision=32-true" not in fb.train_args("r", [], [], "demo/safa_pol", None, tmp_path, 60, 0)
+
+
+def test_without_a_dataset_the_default_city_is_prepared_once_before_any_recipe_starts(tmp_path, monkeypatch):
+    """Left to each recipe's geoloc-train, two recipes would prepare the same folder at once (they raced)."""
+    fb = _module()
+    events: list[tuple[str, list[str]]] = []
+
+    class Done:
+        returncode = 0
+
+    def fake_run(cmd, **kwargs):
+        events.append(("prepare", list(cmd)))
+        return Done()
+
+    def fake_popen(cmd, **kwargs):
+        events.append(("recipe", list(cmd)))
+        raise RuntimeError("stop after the first recipe's start")
+
+    monkeypatch.setattr(fb.subprocess, "run", fake_run)
+    monkeypatch.setattr(fb.subprocess, "Popen", fake_popen)
+    with pytest.raises(RuntimeError, match="first recipe"):
+        fb.main(["--budget-min", "1", "--out", str(tmp_path / "fb"), "--precision", "32-true", "--recipe", "a:",
+                 "--recipe", "b: loss.label_smoothing=0.1"])
+    assert [kind for kind, _ in events] == ["prepare", "recipe"]
+    prepare_dir = next(a for a in events[0][1] if a.startswith("dataset_dir="))
+    assert events[0][1][1:3] == ["-m", "geoloc.apps.prepare"] and prepare_dir.endswith("synthetic-seed0'")
+    assert prepare_dir in events[1][1]  # the recipe trains on the folder just prepared, not its own
