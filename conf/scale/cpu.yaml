@@ -22,3 +22,6 @@ trainer:
   max_epochs: 5
 optimizer:
   scale_lr_by_world_size: false
+# The point counts of the paper's sampling and points studies (sweeps/sampling.yaml, sweeps/points.yaml: 256 to
+# 2048) at this scale: in the paper's ratio to its 1024, i.e. num_points (256) for its 1024.
+point_counts: {'256': 64, '512': 128, '1024': 256, '2048': 512}

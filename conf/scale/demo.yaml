@@ -30,3 +30,8 @@ trainer:
 optimizer:
   lr: 2.0e-3
   scale_lr_by_world_size: false
+# The point counts of the paper's sampling and points studies (sweeps/sampling.yaml, sweeps/points.yaml: 256 to
+# 2048) at this scale: in the paper's ratio to its 1024, i.e. num_points (128) for its 1024. A pixel-to-point*
+# step at these sizes costs 4.9 / 7.7 / 17.3 s of CPU with 128 / 256 / 512 points (docs/performance.md): the
+# paper's own 2048 takes over 30x a demo row (3 steps did not finish in 10 minutes).
+point_counts: {'256': 32, '512': 64, '1024': 128, '2048': 256}

@@ -26,3 +26,6 @@ trainer:
   max_epochs: 60
 optimizer:
   scale_lr_by_world_size: true
+# The point counts of the paper's sampling and points studies (sweeps/sampling.yaml, sweeps/points.yaml: 256 to
+# 2048) at this scale, in the same ratio to num_points as the paper's to its 1024: here the paper's own.
+point_counts: {'256': 256, '512': 512, '1024': 1024, '2048': 2048}

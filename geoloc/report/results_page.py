@@ -46,7 +46,8 @@ SCALE_KEYS = (
     ("panorama (height, width)", "model.panorama_size"), ("tile size", "model.tile_size"),
     ("points per crop", "data.sampling.num_points"), ("DGCNN neighbours k", "model.point_encoder.k"),
     ("batch (per process)", "data.batch_size"), ("epochs", "trainer.max_epochs"), ("precision", "trainer.precision"),
-    ("learning rate", "optimizer.lr"),
+    ("optimiser", "optimizer._target_"), ("learning rate", "optimizer.lr"),
+    ("points of the sampling and points rows (the paper's 256 / 512 / 1024 / 2048)", "point_counts"),
 )
 REFERENCE_EXPERIMENT = "paper/fusion/pixel_to_point_upsampled"  # the paper's model: the scale table's row
 
@@ -237,6 +238,8 @@ def _value(value: Any) -> str:
         return "-"
     if isinstance(value, list | tuple):
         return " x ".join(str(v) for v in value)
+    if isinstance(value, dict):  # point_counts: the counts in the paper's order
+        return " / ".join(str(v) for v in value.values())
     if isinstance(value, str) and "/" in value:  # a weights file: its name (the folder is the machine's)
         return Path(value).name
     return str(value)
@@ -270,6 +273,8 @@ def scale_table(results: Sequence[SweepResult], planned: str = "laptop") -> list
         value = mine(key)
         if theirs is None and value is None:
             continue
+        if key.endswith("_target_"):  # a class: its name
+            theirs, value = (str(v).rsplit(".", 1)[-1] if v is not None else None for v in (theirs, value))
         lines.append(f"| {label} | {_value(theirs)} | {_value(value) if value is not None else 'none'} |")
     queries = sorted({int(a["num_queries"]) for a in ((ours.metrics if ours else None) or {}).get("areas", {}).values()
                       if a.get("num_queries")})

@@ -28,11 +28,16 @@ MODELS = {
     "semantic_label/without": P2P_STAR, "semantic_label/with": P2P_STAR,
     "heights/real": P2P_STAR, "heights/flat": P2P_STAR, "heights/safa_pol": ("safa_pol", None, None),
 }
-# Further deltas of rows, as config keys -> values (None: the key must be null).
+# The point counts of the paper's sampling and points rows (its 256 to 2048) at each scale: the paper's own at
+# scale=paper, in the same ratio to the scale's num_points elsewhere (conf/scale/<scale>.yaml: point_counts).
+POINT_COUNTS = {"paper": {256: 256, 512: 512, 1024: 1024, 2048: 2048}, "cpu": {256: 64, 512: 128, 1024: 256, 2048: 512},
+                "demo": {256: 32, 512: 64, 1024: 128, 2048: 256}, "laptop": {256: 32, 512: 64, 1024: 128, 2048: 256}}
+# Further deltas of rows at scale=cpu (where the experiment tests compose), as config keys -> values (None: the key
+# must be null).
 DELTAS = {
-    **{f"sampling/{m}_{n}": {"data.sampling.method": method, "data.sampling.num_points": n}
+    **{f"sampling/{m}_{n}": {"data.sampling.method": method, "data.sampling.num_points": POINT_COUNTS["cpu"][n]}
        for m, method in (("fps", "farthest"), ("rps", "random")) for n in (256, 512, 1024, 2048)},
-    **{f"points/points_{n}": {"data.sampling.method": "farthest", "data.sampling.num_points": n}
+    **{f"points/points_{n}": {"data.sampling.method": "farthest", "data.sampling.num_points": POINT_COUNTS["cpu"][n]}
        for n in (256, 512, 1024, 2048)},
     "categories/buildings": {"data.categories.keep": [4]},
     "categories/buildings_roads": {"data.categories.keep": [4, 13]},

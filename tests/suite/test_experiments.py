@@ -10,7 +10,7 @@ from omegaconf import OmegaConf
 
 from geoloc.models import build_model
 from geoloc.models.parameters import summarize
-from tests.suite.paper_rows import DELTAS, MODELS
+from tests.suite.paper_rows import DELTAS, MODELS, POINT_COUNTS
 from tests.suite.sweep_runs import EXPERIMENTS, SWEEPS, sweep_rows
 
 EXPERIMENT_FILES = sorted(p.relative_to(EXPERIMENTS.parent).with_suffix("").as_posix()
@@ -65,6 +65,18 @@ def test_the_paper_scale_rows_have_the_paper_parameter_counts(cfg_factory):
         with torch.device("meta"):
             model = build_model(OmegaConf.to_container(cfg.model, resolve=True))
         assert summarize(model)["point"] == count, row
+
+
+def test_the_point_count_rows_keep_the_papers_ratio_at_every_scale(cfg_factory):
+    """The paper's 256-2048 points rows at each scale: its own counts at scale=paper; at the smaller scales the
+    same ratios to the scale's num_points (a 2048-point DGCNN step is ~100x a demo step on a CPU)."""
+    for scale, counts in POINT_COUNTS.items():
+        for n, expected in counts.items():
+            rows = [f"paper/points/points_{n}"] + ([f"paper/sampling/rps_{n}"] if n == 2048 else [])
+            for row in rows:
+                assert _compose(cfg_factory, row, f"scale={scale}").data.sampling.num_points == expected, (row, scale)
+        base = _compose(cfg_factory, "paper/fusion/pixel_to_point", f"scale={scale}").data.sampling.num_points
+        assert counts[1024] == base, scale  # the paper's 1024 is the scale's own point count
 
 
 @pytest.mark.parametrize("name", SWEEP_NAMES)

@@ -10,6 +10,6 @@ model:
   upsample: true
 data:
   sampling:
-    num_points: 1024
+    num_points: ${point_counts.1024}   # the paper's 1024 at this scale's sizes (conf/scale/<scale>.yaml: point_counts)
 
 paper_row: '1024'

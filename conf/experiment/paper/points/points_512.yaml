@@ -10,6 +10,6 @@ model:
   upsample: true
 data:
   sampling:
-    num_points: 512
+    num_points: ${point_counts.512}   # the paper's 512 at this scale's sizes (conf/scale/<scale>.yaml: point_counts)
 
 paper_row: '512'

@@ -10,7 +10,7 @@ model:
   upsample: true
 data:
   sampling:
-    num_points: 2048
+    num_points: ${point_counts.2048}   # the paper's 2048 at this scale's sizes (conf/scale/<scale>.yaml: point_counts)
 
 paper_row: Farthest Point Sampling
 paper_column: '2048'

@@ -10,7 +10,7 @@ model:
   upsample: true
 data:
   sampling:
-    num_points: 256
+    num_points: ${point_counts.256}   # the paper's 256 at this scale's sizes (conf/scale/<scale>.yaml: point_counts)
 
 paper_row: Random Point Sampling
 paper_column: '256'
