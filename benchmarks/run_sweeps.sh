@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every sweep of the paper (and the heights sweep beyond it) on this machine, resumable, then the results page.
 #
-#   nohup benchmarks/run_sweeps.sh > outputs/run_sweeps.log 2>&1 &      # all of it, in the background (~8 h)
+#   nohup benchmarks/run_sweeps.sh > outputs/run_sweeps.log 2>&1 &      # all of it, in the background (~14 h here)
 #   benchmarks/run_sweeps.sh --only "fusion heights" --jobs 2             # some sweeps
 #   benchmarks/run_sweeps.sh --dry-run                                    # print the commands only
 #

@@ -6,7 +6,7 @@
 # footprints carry) and the heights' share of the whole 2.5D gain. No paper numbers.
 #
 #   geoloc-train -m sweep=heights scale=laptop ckpt_path=last hydra/launcher=joblib hydra.launcher.n_jobs=2
-#       # one 2-core machine: ~10 core-minutes a row, a core a job, resumable (all sweeps: benchmarks/run_sweeps.sh)
+#       # one 2-core machine: 15-25 core-minutes a row, a core a job, resumable (all sweeps: benchmarks/run_sweeps.sh)
 #   geoloc-train -m sweep=heights scale=demo optimizer=adamw ckpt_path=last hydra/launcher=joblib \
 #       hydra.launcher.n_jobs=2      # make demo's two models exactly, and flat heights (docs/performance.md)
 #   geoloc-train -m sweep=heights scale=cpu      # larger CPU sizes (ResNet18 to layer4, 5 epochs: hours a row)

@@ -3,7 +3,7 @@
 # "*", and with ASAM around AdamW).
 #
 #   geoloc-train -m sweep=optimizer scale=laptop ckpt_path=last hydra/launcher=joblib hydra.launcher.n_jobs=2
-#       # one 2-core machine: ~10 core-minutes a row, a core a job, resumable (all sweeps: benchmarks/run_sweeps.sh)
+#       # one 2-core machine: 15-25 core-minutes a row, a core a job, resumable (all sweeps: benchmarks/run_sweeps.sh)
 #   geoloc-train -m sweep=optimizer scale=cpu      # larger CPU sizes (ResNet18 to layer4, 5 epochs: hours a row)
 #   geoloc-train -m sweep=optimizer scale=paper    # the paper's sizes, DDP over the GPUs present
 #   geoloc-report outputs/train/multirun/optimizer

@@ -81,6 +81,8 @@ class TrainSchema(Labels):
     tags: list[str] = listed()
     init_from: str | None = None
     init_strict: bool = False
+    # the paper's 256-2048 point rows at the scale's sizes (conf/scale/<scale>.yaml; read by those experiment files)
+    point_counts: dict[str, int] | None = None
     loss: LossSchema = node(LossSchema)
     scheduler: SchedulerSchema = node(SchedulerSchema)
     finetune: FinetuneSchema = node(FinetuneSchema)
